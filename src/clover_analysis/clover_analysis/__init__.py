@@ -1,0 +1,1 @@
+"""Jump detector, live analysis node and offline analyzer for CLOVER IMU recordings."""

@@ -1,0 +1,1 @@
+"""Configuration, bringup and the clover operator CLI."""

@@ -1,0 +1,24 @@
+"""ament_python package clover_bringup: also pip-installable into the project venv."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'clover_bringup'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/config', sorted(glob('config/*.yaml'))),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='CLOVER lab',
+    maintainer_email='clover-lab@example.org',
+    description="Configuration, bringup and the clover operator CLI.",
+    license='Apache-2.0',
+    entry_points={'console_scripts': ['clover = clover_bringup.cli:main'], 'clover.commands': []},
+)

@@ -1,0 +1,1 @@
+"""Bluetooth-serial link to the CLOVER robot and its ROS driver node."""
