@@ -1,0 +1,139 @@
+"""Conversions between wire messages / reports and standard ROS messages (REP 145, REP 103).
+
+Needs the standard message packages (sensor_msgs, diagnostic_msgs, builtin_interfaces), not
+rclpy itself. Covariances are diagonal from configured standard deviations (the BNO055
+reports none); a field that is not reported gets covariance[0] = -1 per sensor_msgs/Imu.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from sensor_msgs.msg import Imu, MagneticField, Temperature, TimeReference
+
+from ..protocol import Event, EventKind, ImuAux, ImuSample
+from . import names
+from .report import JumpReport, SessionStats
+
+
+@dataclass(frozen=True)
+class ImuNoise:
+    """Configured noise standard deviations (the *_stddev parameters), SI units."""
+    linear_acceleration_stddev: float = 0.08    # m/s^2 (BNO055 noise density x bandwidth)
+    angular_velocity_stddev: float = 0.003      # rad/s
+    orientation_stddev: float = 0.02            # rad
+    magnetic_field_stddev: float = 1e-6         # T
+
+
+def time_from_ns(ns: int) -> Time:
+    """builtin_interfaces/Time from integer nanoseconds."""
+    sec, nanosec = divmod(int(ns), 1_000_000_000)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def ns_from_time(t: Time) -> int:
+    """Integer nanoseconds of a builtin_interfaces/Time."""
+    return t.sec * 1_000_000_000 + t.nanosec
+
+
+def _diag(stddev: float) -> list[float]:
+    v = stddev * stddev
+    return [v, 0.0, 0.0, 0.0, v, 0.0, 0.0, 0.0, v]
+
+
+_NOT_REPORTED = [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+
+
+def imu_messages(sample: ImuSample, stamp_ns: int, frame_id: str, noise: ImuNoise) -> tuple[Imu, Imu]:
+    """(imu/data_raw, imu/data) for one sample; data has the orientation when it is reported."""
+    stamp = time_from_ns(stamp_ns)
+    raw = Imu()
+    raw.header.stamp = stamp
+    raw.header.frame_id = frame_id
+    raw.angular_velocity.x, raw.angular_velocity.y, raw.angular_velocity.z = sample.angular_velocity
+    ax, ay, az = sample.linear_acceleration
+    raw.linear_acceleration.x, raw.linear_acceleration.y, raw.linear_acceleration.z = ax, ay, az
+    raw.angular_velocity_covariance = _diag(noise.angular_velocity_stddev)
+    raw.linear_acceleration_covariance = _diag(noise.linear_acceleration_stddev)
+    raw.orientation_covariance = list(_NOT_REPORTED)
+
+    data = Imu()
+    data.header = raw.header
+    data.angular_velocity = raw.angular_velocity
+    data.linear_acceleration = raw.linear_acceleration
+    data.angular_velocity_covariance = raw.angular_velocity_covariance
+    data.linear_acceleration_covariance = raw.linear_acceleration_covariance
+    if sample.qw or sample.qx or sample.qy or sample.qz:
+        w, x, y, z = sample.quaternion
+        data.orientation.w, data.orientation.x, data.orientation.y, data.orientation.z = w, x, y, z
+        data.orientation_covariance = _diag(noise.orientation_stddev)
+    else:
+        data.orientation_covariance = list(_NOT_REPORTED)
+    return raw, data
+
+
+def mag_message(aux: ImuAux, stamp_ns: int, frame_id: str, noise: ImuNoise) -> MagneticField:
+    """imu/mag in tesla."""
+    msg = MagneticField()
+    msg.header.stamp = time_from_ns(stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.magnetic_field.x, msg.magnetic_field.y, msg.magnetic_field.z = aux.magnetic_field
+    msg.magnetic_field_covariance = _diag(noise.magnetic_field_stddev)
+    return msg
+
+
+def temperature_message(aux: ImuAux, stamp_ns: int, frame_id: str) -> Temperature:
+    """imu/temperature in degC (the BNO055 reports whole degrees: variance 1/12 degC^2)."""
+    msg = Temperature()
+    msg.header.stamp = time_from_ns(stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.temperature = float(aux.temperature_c)
+    msg.variance = 1.0 / 12.0
+    return msg
+
+
+def event_message(kind_name: str, event_ns: int, stamp_ns: int, frame_id: str) -> TimeReference:
+    """TimeReference for a jump/robot event: time_ref = when it happened, source = its kind."""
+    msg = TimeReference()
+    msg.header.stamp = time_from_ns(stamp_ns)
+    msg.header.frame_id = frame_id
+    msg.time_ref = time_from_ns(event_ns)
+    msg.source = names.event_source(kind_name)
+    return msg
+
+
+def robot_event_message(event: Event, event_ns: int, stamp_ns: int, frame_id: str) -> TimeReference:
+    """TimeReference for an EVENT frame from the MCU (unknown kinds keep their number)."""
+    try:
+        kind_name = EventKind(event.kind).name
+    except ValueError:
+        kind_name = f'kind_{event.kind}'
+    return event_message(kind_name, event_ns, stamp_ns, frame_id)
+
+
+def report_status(report: JumpReport | SessionStats, name: str, hardware_id: str = 'clover') -> DiagnosticStatus:
+    """A report as DiagnosticStatus: level WARN when it carries quality flags, else OK."""
+    status = DiagnosticStatus()
+    status.name = name
+    status.hardware_id = hardware_id
+    flags = getattr(report, 'flags', ())
+    status.level = DiagnosticStatus.WARN if flags else DiagnosticStatus.OK
+    if isinstance(report, JumpReport):
+        status.message = (f'jump {report.index}: flight {report.flight_time * 1e3:.1f} ms, '
+                          f'v0 {report.v0:.3f} m/s, efficiency {report.efficiency * 100:.1f} %'
+                          + (f' [{",".join(flags)}]' if flags else ''))
+    else:
+        status.message = f'{report.n_jumps} jumps'
+    status.values = [KeyValue(key=k, value=v) for k, v in report.to_key_values()]
+    return status
+
+
+def jump_report_from_status(status: DiagnosticStatus) -> JumpReport:
+    """Typed accessor: the JumpReport carried by a jump/report (or sim/truth) status."""
+    return JumpReport.from_key_values((kv.key, kv.value) for kv in status.values)
+
+
+def session_stats_from_status(status: DiagnosticStatus) -> SessionStats:
+    """Typed accessor: the SessionStats carried by a jump/session status."""
+    return SessionStats.from_key_values((kv.key, kv.value) for kv in status.values)

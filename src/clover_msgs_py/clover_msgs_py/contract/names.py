@@ -1,0 +1,56 @@
+"""Topic, service, node and frame names. Relative names live under the `clover` namespace.
+
+Every node is created in NAMESPACE and uses relative names, so one remap
+(`--ros-args -r __ns:=/other`) moves the whole stack; /diagnostics stays absolute (ROS convention).
+"""
+
+NAMESPACE = 'clover'
+
+# nodes
+DRIVER_NODE = 'clover_driver'
+ANALYSIS_NODE = 'clover_analysis'
+SIM_NODE = 'clover_sim'
+
+# frames (REP 103 / REP 145)
+IMU_FRAME = 'imu_link'
+
+# topics published by the driver
+IMU_DATA_RAW = 'imu/data_raw'        # sensor_msgs/Imu: accel + gyro, orientation_covariance[0] = -1
+IMU_DATA = 'imu/data'                # sensor_msgs/Imu: with the fused orientation
+IMU_MAG = 'imu/mag'                  # sensor_msgs/MagneticField, tesla
+IMU_TEMPERATURE = 'imu/temperature'  # sensor_msgs/Temperature, degC
+ROBOT_EVENTS = 'robot/events'        # sensor_msgs/TimeReference: events the MCU reports
+DIAGNOSTICS = '/diagnostics'         # diagnostic_msgs/DiagnosticArray
+
+# topics published by the analysis node
+JUMP_EVENTS = 'jump/events'          # sensor_msgs/TimeReference: events detected in the IMU stream
+JUMP_REPORT = 'jump/report'          # diagnostic_msgs/DiagnosticStatus: one per jump (report.py)
+JUMP_EFFICIENCY = 'jump/efficiency'  # std_msgs/Float64: efficiency of each jump, fraction 0..1
+JUMP_SESSION = 'jump/session'        # diagnostic_msgs/DiagnosticStatus: statistics over the session
+
+# published by the virtual robot
+SIM_TRUTH = 'sim/truth'              # diagnostic_msgs/DiagnosticStatus: true events and energies
+
+# driver services (std_srvs/Trigger unless noted)
+SRV_PING = 'ping'
+SRV_ARM = 'arm'
+SRV_DISARM = 'disarm'
+SRV_WIND = 'wind'
+SRV_STOP = 'stop'
+SRV_ESTOP = 'estop'
+SRV_STREAM = 'stream'                # std_srvs/SetBool
+# virtual robot services
+SRV_SIM_REDOCK = 'sim/redock'        # std_srvs/Trigger: the manual re-dock of the real robot
+
+
+
+def event_source(kind_name: str) -> str:
+    """TimeReference.source for an event kind: its name in lower case ('latch_release', ...)."""
+    return kind_name.lower()
+
+
+def qualified(name: str, namespace: str = NAMESPACE) -> str:
+    """The absolute name of a relative topic/service name in `namespace`."""
+    if name.startswith('/'):
+        return name
+    return '/' + '/'.join(part for part in (namespace.strip('/'), name) if part)

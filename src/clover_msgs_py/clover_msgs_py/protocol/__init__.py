@@ -1,0 +1,23 @@
+"""The CLOVER wire protocol between the PC and the robot MCU (docs/protocol.md); no rclpy.
+
+Frames are COBS-encoded `type | seq | payload | crc16` blocks ended by 0x00; every message type
+has a fixed payload length. `encode()` builds a frame, `Deframer` turns a byte stream back into
+`Frame`s and counts everything it had to throw away.
+"""
+from .codec import Deframer, DeframerStats, Frame, decode_frame, encode
+from .errors import (CobsError, CrcError, EncodeError, FrameError, LengthError, ProtocolError,
+                     UnknownTypeError)
+from .messages import (MESSAGE_TYPES, PROTOCOL_VERSION, Ack, ArmCmd, DisarmCmd, EstopCmd, Event,
+                       EventKind, Fault, GetParam, Heartbeat, Hello, HelloReply, ImuAux, ImuSample,
+                       Message, MsgType, ParamId, ParamValue, ReelState, ReelStop, ReelWind, Result,
+                       RobotState, SatFlag, SetParam, Status, StreamConfig, StreamField, TimeEcho,
+                       is_command)
+
+__all__ = [
+    'Ack', 'ArmCmd', 'CobsError', 'CrcError', 'Deframer', 'DeframerStats', 'DisarmCmd', 'EncodeError',
+    'EstopCmd', 'Event', 'EventKind', 'Fault', 'Frame', 'FrameError', 'GetParam', 'Heartbeat', 'Hello',
+    'HelloReply', 'ImuAux', 'ImuSample', 'LengthError', 'MESSAGE_TYPES', 'Message', 'MsgType',
+    'PROTOCOL_VERSION', 'ParamId', 'ParamValue', 'ProtocolError', 'ReelState', 'ReelStop', 'ReelWind',
+    'Result', 'RobotState', 'SatFlag', 'SetParam', 'Status', 'StreamConfig', 'StreamField', 'TimeEcho',
+    'UnknownTypeError', 'decode_frame', 'encode', 'is_command',
+]

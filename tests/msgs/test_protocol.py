@@ -1,0 +1,153 @@
+"""Codec tests: CRC and COBS references, fixed layouts, round trip of every message type."""
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from clover_msgs_py.protocol import (MESSAGE_TYPES, CobsError, CrcError, Deframer, EncodeError,
+                                     ImuSample, LengthError, ReelWind, UnknownTypeError,
+                                     decode_frame, encode)
+from clover_msgs_py.protocol.cobs import cobs_decode, cobs_encode
+from clover_msgs_py.protocol.codec import MAX_ENCODED_LEN, crc16
+
+from .strategies import any_message, message_of
+
+
+def test_crc_is_ccitt_false_check_value():
+    assert crc16(b'123456789') == 0x29B1
+
+
+@pytest.mark.parametrize('raw, encoded', [
+    # Cheshire & Baker's examples (as listed in the COBS Wikipedia article)
+    (b'\x00', b'\x01\x01'),
+    (b'\x00\x00', b'\x01\x01\x01'),
+    (b'\x00\x11\x00', b'\x01\x02\x11\x01'),
+    (b'\x11\x22\x00\x33', b'\x03\x11\x22\x02\x33'),
+    (b'\x11\x22\x33\x44', b'\x05\x11\x22\x33\x44'),
+    (b'\x11\x00\x00\x00', b'\x02\x11\x01\x01\x01'),
+    (bytes(range(1, 255)), b'\xff' + bytes(range(1, 255)) + b'\x01'),
+])
+def test_cobs_reference_examples(raw, encoded):
+    assert cobs_encode(raw) == encoded
+    assert cobs_decode(encoded) == raw
+
+
+@given(st.binary(max_size=700))
+@settings(max_examples=500)
+def test_cobs_round_trip_has_no_zero(data):
+    enc = cobs_encode(data)
+    assert 0 not in enc
+    assert cobs_decode(enc) == data
+
+
+@pytest.mark.parametrize('cls', list(MESSAGE_TYPES.values()), ids=lambda c: c.__name__)
+def test_every_type_round_trips(cls):
+    @given(message_of(cls))
+    @settings(max_examples=200)
+    def check(msg):
+        for seq in (0, 1, 254, 255):
+            wire = encode(msg, seq)
+            assert wire.endswith(b'\x00') and 0 not in wire[:-1]
+            frame = decode_frame(wire[:-1])
+            assert frame.seq == seq and frame.message == msg
+            assert len(wire) <= MAX_ENCODED_LEN + 1
+    check()
+
+
+def test_imu_frame_size_fits_budget():
+    sample = ImuSample(1, 16384, 0, 0, 0, 0, 0, 0, 0, 0, 981, 0)
+    assert ImuSample.LAYOUT.size == 25
+    assert len(encode(sample)) == 31   # 25 payload + type, seq, crc(2), COBS(1), delimiter(1)
+
+
+def test_si_views_use_bno055_scalings():
+    s = ImuSample(0, 16384, 0, 0, 0, 900, -450, 0, 0, 0, 981, 0)
+    assert s.quaternion == (1.0, 0.0, 0.0, 0.0)
+    assert s.angular_velocity == (1.0, -0.5, 0.0)
+    assert s.linear_acceleration == (0.0, 0.0, 9.81)
+
+
+@pytest.mark.parametrize('bad', [
+    ReelWind(cmd_id=70000, speed_permille=500, max_duration_ms=1000),
+    ReelWind(cmd_id=1, speed_permille=-1, max_duration_ms=1000),
+    ReelWind(cmd_id=1, speed_permille=1.5, max_duration_ms=1000),
+])
+def test_encode_rejects_out_of_range_fields(bad):
+    with pytest.raises(EncodeError):
+        encode(bad)
+
+
+def test_encode_rejects_bad_sequence_number():
+    with pytest.raises(EncodeError):
+        encode(ReelWind(1, 1, 1), seq=256)
+
+
+def _body_frame(type_byte: int, payload: bytes, seq: int = 0) -> bytes:
+    body = bytes((type_byte, seq)) + payload
+    return cobs_encode(body + crc16(body).to_bytes(2, 'little'))
+
+
+def test_decode_errors_are_typed():
+    good = encode(ImuSample(1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12))[:-1]
+    body = bytearray(cobs_decode(good))
+    body[5] ^= 0x10
+    with pytest.raises(CrcError):
+        decode_frame(cobs_encode(bytes(body)))
+    with pytest.raises(UnknownTypeError):
+        decode_frame(_body_frame(0x7E, b'\x01\x02'))
+    with pytest.raises(LengthError):
+        decode_frame(_body_frame(ImuSample.TYPE, bytes(24)))
+    with pytest.raises(LengthError):
+        decode_frame(b'\x02\x01')
+    with pytest.raises(CobsError):
+        decode_frame(b'\x09\x01\x02')
+
+
+def test_deframer_counts_each_reject_reason():
+    d = Deframer()
+    imu = encode(ImuSample(1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12), seq=0)
+    bad_crc = bytearray(imu)
+    bad_crc[10] ^= 0x01 if bad_crc[10] != 1 else 0x02
+    stream = (bytes(bad_crc) + _body_frame(0x7E, b'') + b'\x00'
+              + _body_frame(ImuSample.TYPE, bytes(3)) + b'\x00' + b'\x05\x01\x00'
+              + b'\x01' * (MAX_ENCODED_LEN + 5) + b'\x00' + encode(ImuSample(0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0), 3))
+    frames = d.feed(stream)
+    s = d.stats
+    assert [f.seq for f in frames] == [3]
+    assert (s.crc_errors, s.unknown_types, s.bad_lengths, s.cobs_errors, s.overflows) == (1, 1, 1, 1, 1)
+    assert s.resyncs == 5 and s.frames_ok == 1 and s.bytes_in == len(stream)
+
+
+def test_deframer_counts_sequence_gaps_and_wraps():
+    d = Deframer()
+    msg = ReelWind(1, 2, 3)
+    seqs = [250, 251, 253, 255, 0, 4]
+    frames = d.feed(b''.join(encode(msg, s) for s in seqs))
+    assert [f.seq for f in frames] == seqs
+    assert d.stats.lost_frames == 1 + 1 + 3
+
+
+def test_deframer_accepts_byte_at_a_time():
+    msgs = [ReelWind(i, i, i) for i in range(20)]
+    wire = b''.join(encode(m, i) for i, m in enumerate(msgs))
+    d = Deframer()
+    out = [f.message for b in wire for f in d.feed(bytes([b]))]
+    assert out == msgs
+
+
+@given(any_message)
+@settings(max_examples=300)
+def test_any_message_survives_the_deframer(msg):
+    d = Deframer()
+    frames = d.feed(b'\x00' + encode(msg, 9))
+    assert [(f.seq, f.message) for f in frames] == [(9, msg)]
+
+
+def test_unterminated_overflow_resyncs_at_next_delimiter():
+    d = Deframer()
+    assert d.feed(b'\x07' * 30) == []
+    assert d.feed(b'\x07' * 30) == []          # now longer than any frame: dropped
+    assert d.stats.overflows == 1
+    good = encode(ReelWind(5, 6, 7), seq=1)
+    frames = d.feed(b'\x07' * 10 + b'\x00' + good)
+    assert [f.message for f in frames] == [ReelWind(5, 6, 7)]
+    assert d.stats.bytes_discarded == 71
