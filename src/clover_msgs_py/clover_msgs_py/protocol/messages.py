@@ -292,8 +292,8 @@ class ImuAux(Message):
     @property
     def magnetic_field(self) -> tuple[float, float, float]:
         """Magnetic field in tesla."""
-        k = scaling.TESLA_PER_UT / scaling.MAG_LSB_PER_UT
-        return (self.mx * k, self.my * k, self.mz * k)
+        k = scaling.MAG_LSB_PER_UT / scaling.TESLA_PER_UT   # LSB per tesla
+        return (self.mx / k, self.my / k, self.mz / k)
 
     @property
     def calibration(self) -> dict[str, int]:

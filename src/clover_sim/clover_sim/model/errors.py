@@ -24,3 +24,7 @@ class FitError(ModelError, InputError):
 
 class IntegrationError(ModelError):
     """The ODE solver failed on a well-formed problem."""
+
+
+class OutputError(ModelError, InputError):
+    """An output file (e.g. a --plot path) cannot be written."""
