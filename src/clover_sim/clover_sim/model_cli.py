@@ -1,0 +1,197 @@
+"""`clover model ...`: the paper's dynamical model from the command line (jump, sweep, plots, fit)."""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+from .model import (DYADS, MECHANICS, fit_friction_many, find_equilibria, load_params,
+                    parse_assignment, simulate_jump, standing_angle, sweep)
+from .model.errors import ParameterError
+from .model.params import Params, unit
+
+
+def _common(parser: argparse.ArgumentParser, mechanics: bool = True) -> None:
+    """--params/--set (and --mechanics) shared by every subcommand."""
+    parser.add_argument('--params', metavar='FILE', help='parameter YAML (default: the demonstrator)')
+    parser.add_argument('--set', metavar='NAME=VALUE', action='append', default=[], dest='overrides',
+                        help='override one parameter (SI units), repeatable')
+    if mechanics:
+        parser.add_argument('--mechanics', choices=MECHANICS, default='paper',
+                            help="'paper' (default, reproduces the published numbers) or 'exact'")
+
+
+def _params(args) -> Params:
+    """Load --params and apply --set overrides."""
+    overrides = dict(parse_assignment(s) for s in args.overrides)
+    return load_params(args.params, overrides)
+
+
+def _print_json(obj) -> None:
+    print(json.dumps(obj, indent=2, sort_keys=False))
+
+
+def cmd_jump(args) -> int:
+    """Simulate one jump and print its figures."""
+    r = simulate_jump(_params(args), args.mechanics)
+    if args.json:
+        _print_json(r.summary())
+        return 0
+    print(f'mechanics     {r.mechanics} (per dyad; robot = {DYADS} dyads)')
+    print(f'E_P           {r.E_P:.4f} J      (one band; robot {r.robot_E_P:.4f} J)')
+    print(f't_takeoff     {1e3 * r.t_takeoff:.1f} ms')
+    print(f'v0            {r.v0:.4f} m/s')
+    print(f'E_K           {r.E_K:.4f} J      (robot {r.robot_E_K:.4f} J)')
+    print(f'efficiency    {100 * r.efficiency:.2f} %')
+    print(f'flight_time   {1e3 * r.flight_time:.1f} ms')
+    print(f'apex          {r.apex:.4f} m')
+    return 0
+
+
+def cmd_sweep(args) -> int:
+    """Efficiency vs one parameter (Fig. 7)."""
+    params = _params(args)
+    if args.steps < 2:
+        raise ParameterError(f'--steps must be at least 2, got {args.steps}')
+    if not (math.isfinite(args.start) and math.isfinite(args.stop)):
+        raise ParameterError('--from and --to must be finite')
+    values = [args.start + (args.stop - args.start) * i / (args.steps - 1) for i in range(args.steps)]
+    show = args.progress or sys.stderr.isatty()
+
+    def progress(done: int, total: int) -> None:
+        print(f'\rsweep {args.name}: {done}/{total}', end='' if done < total else '\n',
+              file=sys.stderr, flush=True)
+    result = sweep(params, args.name, values, args.mechanics, progress if show else None)
+    if args.plot:
+        from .model import plots
+        plots.plot_sweep(result, args.plot, unit(args.name))
+    if args.json:
+        _print_json(result.to_dict() | {'mechanics': args.mechanics, 'params': params.to_dict()})
+    else:
+        print(f'{args.name + " [" + unit(args.name) + "]":>16}  efficiency      v0    t_takeoff')
+        for row in result.to_dict()['rows']:
+            if row['efficiency'] is None:
+                print(f'{row["value"]:16.6g}  no jump: {row["error"]}')
+            else:
+                print(f'{row["value"]:16.6g}  {100 * row["efficiency"]:8.2f} %  {row["v0"]:6.3f} m/s'
+                      f'  {1e3 * row["t_takeoff"]:6.1f} ms')
+    if args.plot:
+        print(f'wrote {args.plot}', file=sys.stderr)
+    return 0
+
+
+def cmd_portrait(args) -> int:
+    """Phase portrait, damped and undamped (Fig. 6)."""
+    params = _params(args)
+    from .model import plots
+    plots.plot_portrait(params, args.plot, args.mechanics)
+    for e in find_equilibria(params, args.mechanics):
+        print(f'{e.kind:6s} theta = {e.theta:.4f} rad  h = {e.h:.4f} m')
+    print(f'wrote {args.plot}', file=sys.stderr)
+    return 0
+
+
+def cmd_curves(args) -> int:
+    """Kinematic curves of the damped jump and of the undamped one (Fig. 5/8)."""
+    params = _params(args)
+    results = [simulate_jump(params, args.mechanics)]
+    if params.mu_c > 0:
+        results.append(simulate_jump(params.replace(mu_c=0.0), args.mechanics))
+    if args.plot:
+        from .model import plots
+        plots.plot_curves(results, args.plot)
+        print(f'wrote {args.plot}', file=sys.stderr)
+    if args.json:
+        _print_json([{'mu_c': r.params.mu_c, 't_takeoff': r.t_takeoff, 'v0': r.v0,
+                      **{k: getattr(r.curves, k).tolist()
+                         for k in ('t', 'theta', 'h', 'hdot', 'hddot', 'F_N', 'F_y')}}
+                     for r in results])
+    else:
+        for r in results:
+            print(f'mu_c = {r.params.mu_c:.5g} N m: t_takeoff {1e3 * r.t_takeoff:.1f} ms, '
+                  f'v0 {r.v0:.4f} m/s, h\' max {r.curves.hdot.max():.4f} m/s')
+        if len(results) == 2:
+            print(f'take-off time difference damped - undamped: '
+                  f'{1e3 * (results[0].t_takeoff - results[1].t_takeoff):.1f} ms')
+    return 0
+
+
+def cmd_fit_friction(args) -> int:
+    """mu_c that reproduces measured times of flight."""
+    params = _params(args)
+    s = fit_friction_many(params, args.flight_time, args.mechanics)
+    if args.json:
+        _print_json({
+            'flight_time': s.mean.flight_time, 'mu_c': s.mean.mu_c, 'v0': s.mean.v0,
+            'efficiency': s.mean.efficiency, 't_takeoff': s.mean.t_takeoff,
+            'n': len(s.fits), 'flight_time_std': s.flight_time_std, 'mu_c_std': s.mu_c_std,
+            'efficiency_std': s.efficiency_std, 'mechanics': args.mechanics,
+            'fits': [f.__dict__ for f in s.fits]})
+        return 0
+    m = s.mean
+    print(f'flight time {1e3 * m.flight_time:.1f} ms -> mu_c = {m.mu_c:.5g} N m '
+          f'(v0 {m.v0:.4f} m/s, efficiency {100 * m.efficiency:.2f} %, t_takeoff {1e3 * m.t_takeoff:.1f} ms)')
+    if len(s.fits) > 1:
+        print(f'{len(s.fits)} flight times, spread {1e3 * s.flight_time_std:.1f} ms -> '
+              f'mu_c spread {s.mu_c_std:.3g} N m, efficiency spread {100 * s.efficiency_std:.2f} pp')
+    return 0
+
+
+def cmd_equilibria(args) -> int:
+    """Rest points of the linkage and their type."""
+    params = _params(args)
+    eqs = find_equilibria(params, args.mechanics)
+    if args.json:
+        _print_json({'equilibria': [{'theta': e.theta, 'h': e.h, 'kind': e.kind} for e in eqs],
+                     'standing_angle': standing_angle(params, args.mechanics)})
+    else:
+        for e in eqs:
+            print(f'{e.kind:6s} theta = {e.theta:.4f} rad  h = {e.h:.4f} m')
+    return 0
+
+
+def register(subparsers) -> None:
+    """Add `clover model` and its subcommands to the clover CLI."""
+    model = subparsers.add_parser('model', help="the paper's dynamical model (jump, sweep, fit...)",
+                                  description="The CLOVER paper's dynamical model; figures per dyad.")
+    sub = model.add_subparsers(dest='model_command', metavar='SUBCOMMAND', required=True)
+
+    p = sub.add_parser('jump', help='simulate one jump: E_P, take-off, v0, E_K, efficiency, flight')
+    _common(p)
+    p.add_argument('--json', action='store_true', help='print JSON (SI units, efficiency 0..1)')
+    p.set_defaults(func=cmd_jump)
+
+    p = sub.add_parser('sweep', help='efficiency vs one parameter (Fig. 7)')
+    p.add_argument('name', help='parameter to sweep (paper symbol, e.g. m5, theta0, g)')
+    p.add_argument('--from', dest='start', type=float, required=True, help='first value (SI)')
+    p.add_argument('--to', dest='stop', type=float, required=True, help='last value (SI)')
+    p.add_argument('--steps', type=int, required=True, help='number of values, >= 2')
+    p.add_argument('--json', action='store_true')
+    p.add_argument('--plot', metavar='PNG')
+    p.add_argument('--progress', action='store_true', help='show progress on stderr even if not a tty')
+    _common(p)
+    p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser('portrait', help='phase portrait, damped and undamped (Fig. 6)')
+    p.add_argument('--plot', metavar='PNG', required=True)
+    _common(p)
+    p.set_defaults(func=cmd_portrait)
+
+    p = sub.add_parser('curves', help='kinematic curves of a jump (Fig. 5/8)')
+    p.add_argument('--plot', metavar='PNG')
+    p.add_argument('--json', action='store_true')
+    _common(p)
+    p.set_defaults(func=cmd_curves)
+
+    p = sub.add_parser('fit-friction', help='identify mu_c from measured times of flight')
+    p.add_argument('--flight-time', type=float, nargs='+', required=True, metavar='T',
+                   help='measured time(s) of flight [s]')
+    p.add_argument('--json', action='store_true')
+    _common(p)
+    p.set_defaults(func=cmd_fit_friction)
+
+    p = sub.add_parser('equilibria', help='rest points and their type (saddle / centre)')
+    p.add_argument('--json', action='store_true')
+    _common(p)
+    p.set_defaults(func=cmd_equilibria)
