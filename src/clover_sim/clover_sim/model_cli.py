@@ -126,7 +126,8 @@ def cmd_fit_friction(args) -> int:
             'flight_time': s.mean.flight_time, 'mu_c': s.mean.mu_c, 'v0': s.mean.v0,
             'efficiency': s.mean.efficiency, 't_takeoff': s.mean.t_takeoff,
             'n': len(s.fits), 'flight_time_std': s.flight_time_std, 'mu_c_std': s.mu_c_std,
-            'efficiency_std': s.efficiency_std, 'mechanics': args.mechanics,
+            'efficiency_std': s.efficiency_std, 'excluded': list(s.excluded),
+            'reachable': list(s.reachable), 'mechanics': args.mechanics,
             'fits': [f.__dict__ for f in s.fits]})
         return 0
     m = s.mean
@@ -135,6 +136,10 @@ def cmd_fit_friction(args) -> int:
     if len(s.fits) > 1:
         print(f'{len(s.fits)} flight times, spread {1e3 * s.flight_time_std:.1f} ms -> '
               f'mu_c spread {s.mu_c_std:.3g} N m, efficiency spread {100 * s.efficiency_std:.2f} pp')
+    if s.excluded:
+        lo, hi = s.reachable
+        print(f'excluded {len(s.excluded)} flight time(s) outside the model\'s reachable range '
+              f'{1e3 * lo:.1f}..{1e3 * hi:.1f} ms: {", ".join(f"{t:g}" for t in s.excluded)}')
     return 0
 
 

@@ -34,6 +34,8 @@ class FrictionFitSummary:
     flight_time_std: float   # s, sample standard deviation (0 for one value)
     mu_c_std: float          # N m, spread of the individual fits
     efficiency_std: float    # fraction
+    excluded: tuple[float, ...] = ()  # flight times no mu_c >= 0 reproduces (left out of the spread)
+    reachable: tuple[float, float] = (math.nan, math.nan)  # s, model flight-time range over mu_c
 
 
 def _flight_time(params: Params, mu: float, mechanics: str) -> float:
@@ -73,16 +75,39 @@ def fit_friction(params: Params, flight_time: float, mechanics: str = 'paper',
                        efficiency=result.efficiency, t_takeoff=result.t_takeoff)
 
 
+def reachable_flight_times(params: Params, mechanics: str = 'paper') -> tuple[float, float]:
+    """The model's flight-time range: most friction that still releases .. frictionless [s]."""
+    base = params.replace(mu_c=0.0)
+    check_release(base, mechanics)
+    mu_hi = float(dynamics.net_static_torque(base, base.theta0, mechanics)) * (1 - 1e-9)
+    return _flight_time(base, mu_hi, mechanics), _flight_time(base, 0.0, mechanics)
+
+
 def fit_friction_many(params: Params, flight_times: Sequence[float],
                       mechanics: str = 'paper') -> FrictionFitSummary:
-    """Fit the mean flight time, and each one, to give the spread of mu_c and efficiency."""
+    """Fit the mean flight time, and each one, to give the spread of mu_c and efficiency.
+
+    Individual times outside the model's reachable range are excluded (listed in `excluded`);
+    the mean itself must be reachable.
+    """
     times = [float(t) for t in flight_times]
     if not times:
         raise FitError('give at least one flight time')
-    fits = tuple(fit_friction(params, t, mechanics) for t in times)
-    mean = fit_friction(params, float(np.mean(times)), mechanics) if len(times) > 1 else fits[0]
-    ddof = 1 if len(times) > 1 else 0
+    if len(times) == 1:
+        fit = fit_friction(params, times[0], mechanics)
+        return FrictionFitSummary(mean=fit, fits=(fit,), flight_time_std=0.0, mu_c_std=0.0,
+                                  efficiency_std=0.0,
+                                  reachable=reachable_flight_times(params, mechanics))
+    mean = fit_friction(params, float(np.mean(times)), mechanics)
+    fits, excluded = [], []
+    for t in times:
+        try:
+            fits.append(fit_friction(params, t, mechanics))
+        except FitError:
+            excluded.append(t)
+    ddof = 1 if len(fits) > 1 else 0
     return FrictionFitSummary(
-        mean=mean, fits=fits, flight_time_std=float(np.std(times, ddof=ddof)),
+        mean=mean, fits=tuple(fits), flight_time_std=float(np.std(times, ddof=1)),
         mu_c_std=float(np.std([f.mu_c for f in fits], ddof=ddof)),
-        efficiency_std=float(np.std([f.efficiency for f in fits], ddof=ddof)))
+        efficiency_std=float(np.std([f.efficiency for f in fits], ddof=ddof)),
+        excluded=tuple(excluded), reachable=reachable_flight_times(params, mechanics))
