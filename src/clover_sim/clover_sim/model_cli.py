@@ -134,7 +134,7 @@ def cmd_fit_friction(args) -> int:
     print(f'flight time {1e3 * m.flight_time:.1f} ms -> mu_c = {m.mu_c:.5g} N m '
           f'(v0 {m.v0:.4f} m/s, efficiency {100 * m.efficiency:.2f} %, t_takeoff {1e3 * m.t_takeoff:.1f} ms)')
     if len(s.fits) > 1:
-        print(f'{len(s.fits)} flight times, spread {1e3 * s.flight_time_std:.1f} ms -> '
+        print(f'{len(s.fits) + len(s.excluded)} flight times ({len(s.fits)} fitted), spread {1e3 * s.flight_time_std:.1f} ms -> '
               f'mu_c spread {s.mu_c_std:.3g} N m, efficiency spread {100 * s.efficiency_std:.2f} pp')
     if s.excluded:
         lo, hi = s.reachable
