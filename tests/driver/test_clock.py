@@ -1,0 +1,68 @@
+"""Clock sync on synthetic exchanges: offset and drift recovered under jittery, bursty delays."""
+import random
+
+import pytest
+
+from clover_driver.clock import ClockSync, Unwrapper
+
+
+def test_unwrap_across_the_32_bit_boundary_and_small_reordering():
+    u = Unwrapper()
+    seq = [2**32 - 2000, 2**32 - 1000, 500, 400, 1500]
+    out = [u(x) for x in seq]
+    assert out == [2**32 - 2000, 2**32 - 1000, 2**32 + 500, 2**32 + 400, 2**32 + 1500]
+
+
+def simulate(sync, theta0_ns, drift, seconds, rng, base_delay_s, jitter_s, imu_rate=150):
+    """Feed `sync` with heartbeats at 10 Hz and IMU arrivals; return the stamp error (ns) at the end."""
+    def pc_of_mcu(t_mcu_ns):
+        return t_mcu_ns + theta0_ns + drift * t_mcu_ns
+
+    def mcu_of_pc(t_pc_ns):
+        return (t_pc_ns - theta0_ns) / (1 + drift)
+
+    t_mcu0 = 5_000_000_000   # MCU has been up 5 s
+    errors = []
+    for k in range(int(seconds * imu_rate)):
+        t_mcu_ns = t_mcu0 + k * 1e9 / imu_rate
+        delay = (base_delay_s + rng.expovariate(1 / jitter_s)) * 1e9
+        sync.add_arrival(int(t_mcu_ns // 1000), int(pc_of_mcu(t_mcu_ns) + delay))
+        if k % (imu_rate // 10) == 0:
+            t1 = pc_of_mcu(t_mcu_ns)
+            up = (base_delay_s + rng.expovariate(1 / jitter_s)) * 1e9
+            t2 = mcu_of_pc(t1 + up)
+            t3 = t2 + 200_000
+            down = (base_delay_s + rng.expovariate(1 / jitter_s)) * 1e9
+            t4 = pc_of_mcu(t3) + down
+            sync.add_exchange(int(t1), int(t2 // 1000), int(t3 // 1000), int(t4))
+        est = sync.to_pc_ns(int(t_mcu_ns // 1000))
+        errors.append(est - pc_of_mcu(t_mcu_ns // 1000 * 1000))
+    return errors
+
+
+@pytest.mark.parametrize('base_delay_s, jitter_s', [(0.0002, 0.0003), (0.030, 0.015)])
+def test_converges_within_a_millisecond_with_100_ppm_drift(base_delay_s, jitter_s):
+    rng = random.Random(7)
+    sync = ClockSync()
+    errors = simulate(sync, theta0_ns=1.7e18, drift=100e-6, seconds=40, rng=rng,
+                      base_delay_s=base_delay_s, jitter_s=jitter_s)
+    late = errors[-150 * 20:]              # the last 20 s, after convergence
+    assert max(abs(e) for e in late) < 1_000_000
+    assert sync.estimate.two_way
+    assert sync.estimate.drift == pytest.approx(100e-6, abs=20e-6)
+
+
+def test_one_way_bound_before_any_exchange():
+    sync = ClockSync()
+    assert sync.to_pc_ns(0) is None
+    sync.add_arrival(1_000_000, 9_000_000_000)
+    sync.add_arrival(1_010_000, 9_009_000_000)     # a less-delayed frame tightens the bound
+    assert not sync.estimate.two_way
+    assert sync.to_pc_ns(1_010_000) == 9_009_000_000
+
+
+def test_reset_forgets_the_old_clock():
+    sync = ClockSync()
+    sync.add_arrival(1000, 5000)
+    sync.reset()
+    assert sync.to_pc_ns(1000) is None
