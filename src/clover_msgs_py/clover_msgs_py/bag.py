@@ -1,0 +1,367 @@
+"""MCAP recordings in rosbag2's layout: a chunked, compressed writer and a typed reader.
+
+Files use profile `ros2`, schema encoding `ros2msg` (the full concatenated definition exactly as
+rosbag2 writes it), message encoding `cdr` (rclpy.serialization) and the channel metadata
+`offered_qos_profiles` / `topic_type_hash`, so rosbags and mcap-ros2-support read them. Chunks
+are closed every `chunk_size` bytes and flushed: a SIGKILL loses at most the open chunk.
+"""
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Iterator
+
+from .errors import InputError, OperationError
+
+_SEPARATOR = '=' * 80
+_PRIMITIVES = frozenset((
+    'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16', 'int32',
+    'uint32', 'int64', 'uint64', 'string', 'wstring'))
+
+# rosbag2's default offered QoS for a reliable, volatile, keep-last publisher (integers, the form
+# every rosbag2 release and rosbags parse).
+DEFAULT_QOS_YAML = (
+    '- history: 1\n  depth: 10\n  reliability: 1\n  durability: 2\n'
+    '  deadline:\n    sec: 2147483647\n    nsec: 4294967295\n'
+    '  lifespan:\n    sec: 2147483647\n    nsec: 4294967295\n'
+    '  liveliness: 1\n'
+    '  liveliness_lease_duration:\n    sec: 2147483647\n    nsec: 4294967295\n'
+    '  avoid_ros_namespace_conventions: false\n')
+
+
+class BagError(InputError):
+    """A recording that cannot be read: missing, truncated, not MCAP, or an unknown type."""
+
+
+class BagWriteError(OperationError):
+    """A recording that cannot be written (disk, closed writer, unknown topic)."""
+
+
+@dataclass(frozen=True)
+class TopicInfo:
+    """One channel of a recording."""
+    name: str
+    type_name: str
+    message_count: int
+    offered_qos_profiles: str = ''
+    type_hash: str = ''
+
+
+# ---------------------------------------------------------------- message definitions
+
+def _msg_dir(package: str) -> Path:
+    return Path(sys.prefix) / 'share' / package / 'msg'
+
+
+def _split_type(type_name: str) -> tuple[str, str]:
+    """'sensor_msgs/msg/Imu' or 'sensor_msgs/Imu' -> ('sensor_msgs', 'Imu')."""
+    parts = type_name.split('/')
+    if len(parts) == 3 and parts[1] == 'msg':
+        return parts[0], parts[2]
+    if len(parts) == 2:
+        return parts[0], parts[1]
+    raise BagError(f'bad message type name {type_name!r} (want pkg/msg/Name)')
+
+
+def _field_types(text: str, package: str) -> list[str]:
+    """The complex field types ('pkg/Name') a .msg text refers to, in order."""
+    out = []
+    for raw in text.splitlines():
+        line = raw.split('#', 1)[0].strip()
+        if not line:
+            continue
+        parts = line.split()
+        if len(parts) < 2 or '=' in parts[1] or '=' in parts[0]:
+            continue                                   # constant
+        base = parts[0].split('[', 1)[0].split('<=', 1)[0]
+        if base in _PRIMITIVES:
+            continue
+        if '/' in base:
+            out.append(base)
+        elif base == 'Header':
+            out.append('std_msgs/Header')
+        else:
+            out.append(f'{package}/{base}')
+    return out
+
+
+def message_definition(type_name: str) -> str:
+    """The `ros2msg` schema text rosbag2 stores: the .msg, then each dependency after a separator."""
+    package, name = _split_type(type_name)
+    main = _read_msg(package, name)
+    seen: set[str] = set()
+    parts = [main]
+
+    def visit(text: str, pkg: str) -> None:
+        for dep in _field_types(text, pkg):
+            if dep in seen:
+                continue
+            seen.add(dep)
+            dpkg, dname = _split_type(dep)
+            dtext = _read_msg(dpkg, dname)
+            parts.append(f'{_SEPARATOR}\nMSG: {dpkg}/{dname}\n{dtext}')
+            visit(dtext, dpkg)
+
+    visit(main, package)
+    return '\n'.join(parts)
+
+
+def _read_msg(package: str, name: str) -> str:
+    path = _msg_dir(package) / f'{name}.msg'
+    try:
+        return path.read_text()
+    except OSError:
+        raise BagError(f'no message definition {package}/msg/{name} ({path})') from None
+
+
+def type_hash(type_name: str) -> str:
+    """The RIHS01 type hash from the package's generated .json, '' when it is not installed."""
+    package, name = _split_type(type_name)
+    try:
+        doc = json.loads((_msg_dir(package) / f'{name}.json').read_text())
+    except (OSError, ValueError):
+        return ''
+    full = f'{package}/msg/{name}'
+    for entry in doc.get('type_hashes', ()):
+        if entry.get('type_name') == full:
+            return entry.get('hash_string', '')
+    return ''
+
+
+def message_class(type_name: str):
+    """The Python class of a ROS message type name."""
+    package, name = _split_type(type_name)
+    try:
+        return getattr(importlib.import_module(f'{package}.msg'), name)
+    except (ImportError, AttributeError):
+        raise BagError(f'message type {package}/msg/{name} is not installed') from None
+
+
+# ---------------------------------------------------------------- zstd without `zstandard`
+
+def _zstd_ready() -> bool:
+    """Make the mcap package's zstd work via backports.zstd / compression.zstd if needed."""
+    import mcap.stream_reader as sr
+    import mcap.writer as mw
+    if mw.zstandard is not None and sr.zstandard is not None:
+        return True
+    try:
+        from compression import zstd as _z  # Python 3.14
+    except ImportError:
+        try:
+            from backports import zstd as _z
+        except ImportError:
+            return False
+
+    class _Shim:
+        @staticmethod
+        def compress(data: bytes) -> bytes:
+            return _z.compress(data)
+
+        @staticmethod
+        def decompress(data: bytes, size: int = -1) -> bytes:
+            return _z.decompress(data)
+
+    mw.zstandard = mw.zstandard or _Shim
+    sr.zstandard = sr.zstandard or _Shim
+    return True
+
+
+# ---------------------------------------------------------------- writer
+
+class BagWriter:
+    """rosbag2-layout MCAP writer; use as a context manager or call close()."""
+
+    def __init__(self, path: str | os.PathLike, chunk_size: int = 256 * 1024,
+                 compression: str = 'zstd') -> None:
+        from mcap.writer import CompressionType, Writer
+        kinds = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
+                 'none': CompressionType.NONE, '': CompressionType.NONE}
+        if compression not in kinds:
+            raise InputError(f'compression {compression!r} is not one of zstd, lz4, none')
+        if compression == 'zstd' and not _zstd_ready():
+            compression = 'lz4'
+        self.path = Path(path)
+        self.compression = compression or 'none'
+        try:
+            self._file = open(self.path, 'wb')
+        except OSError as exc:
+            raise BagWriteError(f'cannot write {self.path}: {exc.strerror}') from None
+        self._writer = Writer(self._file, chunk_size=int(chunk_size), compression=kinds[compression])
+        self._writer.start(profile='ros2', library='clover_msgs_py.bag')
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[str, tuple[int, str]] = {}
+        self._sequence = 0
+        self._closed = False
+        self._chunk_size = int(chunk_size)
+
+    def add_topic(self, name: str, type_name: str, qos: str = DEFAULT_QOS_YAML) -> int:
+        """Register a topic (type like 'sensor_msgs/msg/Imu'); returns its channel id."""
+        if name in self._channels:
+            if self._channels[name][1] != type_name:
+                raise BagWriteError(f'topic {name} already has type {self._channels[name][1]}')
+            return self._channels[name][0]
+        package, short = _split_type(type_name)
+        full = f'{package}/msg/{short}'
+        if full not in self._schemas:
+            self._schemas[full] = self._writer.register_schema(
+                name=full, encoding='ros2msg', data=message_definition(full).encode())
+        metadata = {'offered_qos_profiles': qos or ''}
+        digest = type_hash(full)
+        if digest:
+            metadata['topic_type_hash'] = digest
+        cid = self._writer.register_channel(topic=name, message_encoding='cdr',
+                                            schema_id=self._schemas[full], metadata=metadata)
+        self._channels[name] = (cid, full)
+        return cid
+
+    def write(self, topic: str, msg, log_time_ns: int, publish_time_ns: int | None = None) -> None:
+        """Append one message (a ROS message or its CDR bytes) to a registered topic."""
+        if self._closed:
+            raise BagWriteError('write on a closed BagWriter')
+        try:
+            cid, _ = self._channels[topic]
+        except KeyError:
+            raise BagWriteError(f'topic {topic} was not added') from None
+        if not isinstance(msg, (bytes, bytearray, memoryview)):
+            from rclpy.serialization import serialize_message
+            msg = serialize_message(msg)
+        log_time_ns = int(log_time_ns)
+        self._writer.add_message(channel_id=cid, log_time=log_time_ns, data=bytes(msg),
+                                 publish_time=int(publish_time_ns if publish_time_ns is not None
+                                                  else log_time_ns),
+                                 sequence=self._sequence)
+        self._sequence += 1
+
+    def flush(self) -> None:
+        """Push written bytes to the OS (complete chunks only; the open chunk stays in memory)."""
+        self._file.flush()
+
+    def close(self) -> None:
+        """Write the summary and close the file (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._writer.finish()
+        finally:
+            self._file.close()
+
+    def __enter__(self) -> BagWriter:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+# ---------------------------------------------------------------- reader
+
+def _open_reader(path: str | os.PathLike):
+    """Open a file after checking the MCAP magic (BagError otherwise)."""
+    _zstd_ready()
+    p = Path(path)
+    try:
+        stream = open(p, 'rb')
+    except OSError as exc:
+        raise BagError(f'cannot read {p}: {exc.strerror}') from None
+    magic = stream.read(8)
+    stream.seek(0)
+    if magic != b'\x89MCAP0\r\n':
+        stream.close()
+        raise BagError(f'{p} is not an MCAP file')
+    return stream
+
+
+def _mcap_errors() -> tuple:
+    import struct
+
+    from mcap.exceptions import McapError
+    return (McapError, struct.error, EOFError, ValueError, KeyError, OSError, IndexError)
+
+
+def read_messages(path: str | os.PathLike, topics: Iterable[str] | None = None
+                  ) -> Iterator[tuple[str, str, int, int, object]]:
+    """Yield (topic, type_name, log_time_ns, publish_time_ns, ros_msg) in file order.
+
+    A truncated file yields every message of its complete chunks, then raises BagError.
+    """
+    from rclpy.serialization import deserialize_message
+    stream = _open_reader(path)
+    wanted = None if topics is None else set(topics)
+    classes: dict[int, tuple[str, object]] = {}
+    try:
+        for schema, channel, message in _iter_stream(stream, {}):
+            if wanted is not None and channel.topic not in wanted:
+                continue
+            if channel.id not in classes:
+                if schema is None or channel.message_encoding != 'cdr':
+                    continue
+                classes[channel.id] = (schema.name, message_class(schema.name))
+            type_name, cls = classes[channel.id]
+            try:
+                msg = deserialize_message(message.data, cls)
+            except Exception:
+                raise BagError(f'{path}: a {type_name} message on {channel.topic} does not '
+                               'decode') from None
+            yield channel.topic, type_name, message.log_time, message.publish_time, msg
+    finally:
+        stream.close()
+
+
+def _iter_stream(stream, channels: dict):
+    """(schema, channel, message) in file order from the sequential records (truncation-safe).
+
+    `channels` collects every channel seen, as id -> (schema, channel).
+    """
+    from mcap.records import Channel, Chunk, Message, Schema
+    from mcap.stream_reader import StreamReader, breakup_chunk
+    schemas: dict[int, Schema] = {}
+    errors = _mcap_errors()
+    try:
+        records = StreamReader(stream, skip_magic=False, emit_chunks=True).records
+    except errors as exc:
+        raise BagError(f'not a readable MCAP file ({type(exc).__name__})') from None
+    while True:
+        try:
+            record = next(records)
+        except StopIteration:
+            return
+        except errors as exc:
+            raise BagError(f'recording is truncated or corrupt ({type(exc).__name__})') from None
+        if isinstance(record, Chunk):
+            try:
+                inner = breakup_chunk(record, validate_crc=True)
+            except errors as exc:
+                raise BagError(f'recording has a corrupt chunk ({type(exc).__name__})') from None
+        else:
+            inner = [record]
+        for rec in inner:
+            if isinstance(rec, Schema):
+                schemas[rec.id] = rec
+            elif isinstance(rec, Channel):
+                channels[rec.id] = (schemas.get(rec.schema_id), rec)
+            elif isinstance(rec, Message):
+                entry = channels.get(rec.channel_id)
+                if entry is not None:
+                    yield entry[0], entry[1], rec
+
+
+def list_topics(path: str | os.PathLike) -> list[TopicInfo]:
+    """The topics of a recording with their types and message counts (scans truncated files)."""
+    stream = _open_reader(path)
+    try:
+        counts: dict[int, int] = {}
+        chans: dict[int, tuple] = {}
+        for _, channel, _ in _iter_stream(stream, chans):
+            counts[channel.id] = counts.get(channel.id, 0) + 1
+        return [TopicInfo(name=ch.topic, type_name=sc.name if sc is not None else '',
+                          message_count=counts.get(cid, 0),
+                          offered_qos_profiles=ch.metadata.get('offered_qos_profiles', ''),
+                          type_hash=ch.metadata.get('topic_type_hash', ''))
+                for cid, (sc, ch) in sorted(chans.items())]
+    finally:
+        stream.close()
