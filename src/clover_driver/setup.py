@@ -19,5 +19,5 @@ setup(
     maintainer_email='clover-lab@example.org',
     description="Bluetooth-serial link to the CLOVER robot and its ROS driver node.",
     license='Apache-2.0',
-    entry_points={'console_scripts': [], 'clover.commands': []},
+    entry_points={'console_scripts': ['clover_driver_node = clover_driver.node:main']},
 )

@@ -1,0 +1,83 @@
+"""The driver's /diagnostics content as plain data (level, message, key-values): no rclpy."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from clover_msgs_py.protocol import Fault, ReelState, RobotState
+
+from .robot_link import LinkState, RobotLink
+
+OK, WARN, ERROR, STALE = 0, 1, 2, 3   # diagnostic_msgs/DiagnosticStatus levels
+
+
+@dataclass(frozen=True)
+class Health:
+    """One DiagnosticStatus worth of driver health."""
+    level: int
+    message: str
+    values: list[tuple[str, str]]
+
+
+def fault_names(bits: int) -> str:
+    """'watchdog,estop' for a fault bit mask, 'none' for 0."""
+    names = [f.name.lower() for f in Fault if f.value and bits & f.value]
+    return ','.join(names) or 'none'
+
+
+def link_health(link: RobotLink, imu_rate_hz: float) -> Health:
+    """Summarise link, clock and robot state; imu_rate_hz is measured by the caller."""
+    s, d = link.stats, link.deframer.stats
+    status, robot, est = link.last_status, link.robot, link.clock.estimate
+    values = [
+        ('link', link.state.value),
+        ('port', link.config.port),
+        ('imu_rate_hz', f'{imu_rate_hz:.1f}'),
+        ('imu_frames', str(s.imu_frames)),
+        ('frames_ok', str(d.frames_ok)),
+        ('crc_errors', str(d.crc_errors)),
+        ('bad_lengths', str(d.bad_lengths)),
+        ('unknown_types', str(d.unknown_types)),
+        ('cobs_errors', str(d.cobs_errors)),
+        ('resyncs', str(d.resyncs)),
+        ('lost_frames', str(d.lost_frames)),
+        ('bytes_discarded', str(d.bytes_discarded)),
+        ('reconnects', str(s.reconnects)),
+        ('link_losses', str(s.losses)),
+        ('last_loss', s.last_loss_reason or 'none'),
+        ('reboots', str(s.reboots)),
+        ('retransmissions', str(s.retransmissions)),
+        ('command_timeouts', str(s.command_timeouts)),
+        ('accel_saturated', str(s.accel_saturated)),
+        ('clock_offset_s', f'{est.offset_ns / 1e9:.6f}' if est else 'unknown'),
+        ('clock_drift_ppm', f'{est.drift * 1e6:.2f}' if est else 'unknown'),
+        ('clock_two_way', str(bool(est and est.two_way)).lower()),
+    ]
+    if robot is not None:
+        values += [('firmware', f'{robot.fw_major}.{robot.fw_minor}.{robot.fw_patch}'),
+                   ('protocol', str(robot.proto_version)),
+                   ('boot_id', f'{robot.boot_id:08x}')]
+    if status is not None:
+        values += [('robot_state', _name(RobotState, status.state)),
+                   ('faults', fault_names(status.faults)),
+                   ('reel', _name(ReelState, status.reel)),
+                   ('battery_v', f'{status.battery_mv / 1000:.3f}'),
+                   ('robot_rx_frames', str(status.rx_frames)),
+                   ('robot_rx_crc_errors', str(status.rx_crc_errors)),
+                   ('robot_rx_bad_frames', str(status.rx_bad_frames)),
+                   ('robot_tx_overflows', str(status.tx_overflows))]
+    if link.state is LinkState.UP:
+        faulted = status is not None and status.faults
+        level = WARN if faulted else OK
+        message = f'link up, {imu_rate_hz:.0f} Hz' + (f', fault: {fault_names(status.faults)}' if faulted else '')
+    elif link.state is LinkState.VERSION_MISMATCH:
+        level, message = ERROR, 'protocol version mismatch: robot not commandable'
+    else:
+        level, message = ERROR, f'link {link.state.value}: {s.last_loss_reason or "not connected yet"}'
+    return Health(level, message, values)
+
+
+def _name(enum_cls, value: int) -> str:
+    try:
+        return enum_cls(value).name.lower()
+    except ValueError:
+        return f'unknown({value})'

@@ -1,0 +1,221 @@
+"""ROS node `clover_driver`: wires RobotLink to REP 145 topics, std_srvs services, /diagnostics.
+
+Run: `clover_driver_node --ros-args -p port:=/dev/rfcomm0` (or --params-file). Invalid
+parameters: one-line reason, exit status 2.
+"""
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from dataclasses import fields
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.exceptions import InvalidParameterTypeException, ParameterException
+from rclpy.node import Node
+from sensor_msgs.msg import Imu, MagneticField, Temperature, TimeReference
+from std_srvs.srv import SetBool, Trigger
+
+from clover_msgs_py.contract import names, qos
+from clover_msgs_py.contract.convert import (ImuNoise, imu_messages, mag_message, robot_event_message,
+                                             temperature_message, time_from_ns)
+from clover_msgs_py.protocol import (ArmCmd, DisarmCmd, EstopCmd, Event, ImuAux, ImuSample, ReelStop,
+                                     ReelWind, Result, RobotState, Status, StreamConfig, StreamField)
+
+from .config import DriverConfig
+from .errors import CommandTimeout, DriverConfigError, LinkDown
+from .health import fault_names, link_health
+from .robot_link import LinkState, RobotLink
+
+RESULT_TEXT = {
+    Result.BAD_STATE: 'not allowed in the robot state {state}',
+    Result.RANGE: 'argument out of range',
+    Result.BUSY: 'robot busy with a command of that kind',
+    Result.FAULT: 'robot faulted ({faults}): disarm, then arm to clear',
+    Result.UNKNOWN: 'robot does not know this command',
+    Result.VERSION: 'protocol version mismatch',
+}
+
+
+class DriverNode(Node):
+    """The driver: one RobotLink, its publishers, services and diagnostics."""
+
+    def __init__(self) -> None:
+        super().__init__(names.DRIVER_NODE, namespace=names.NAMESPACE)
+        defaults = DriverConfig()
+        for f in fields(DriverConfig):
+            try:
+                self.declare_parameter(f.name, getattr(defaults, f.name))
+            except (ParameterException, InvalidParameterTypeException) as exc:
+                raise DriverConfigError(f'parameter {f.name!r}: {exc}') from None
+        self.config = DriverConfig(**{n: self.get_parameter(n).value for n in DriverConfig.names()})
+        self.noise = ImuNoise(self.config.linear_acceleration_stddev, self.config.angular_velocity_stddev,
+                              self.config.orientation_stddev, self.config.magnetic_field_stddev)
+        self._pub_raw = self.create_publisher(Imu, names.IMU_DATA_RAW, qos.SENSOR_PUB)
+        self._pub_data = self.create_publisher(Imu, names.IMU_DATA, qos.SENSOR_PUB)
+        self._pub_mag = self.create_publisher(MagneticField, names.IMU_MAG, qos.SENSOR_PUB)
+        self._pub_temp = self.create_publisher(Temperature, names.IMU_TEMPERATURE, qos.SENSOR_PUB)
+        self._pub_events = self.create_publisher(TimeReference, names.ROBOT_EVENTS, qos.EVENTS)
+        self._pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, qos.DIAGNOSTICS)
+        group = ReentrantCallbackGroup()
+        for srv, handler in ((names.SRV_PING, self._ping), (names.SRV_ARM, self._arm),
+                             (names.SRV_DISARM, self._disarm), (names.SRV_WIND, self._wind),
+                             (names.SRV_STOP, self._stop), (names.SRV_ESTOP, self._estop)):
+            self.create_service(Trigger, srv, handler, callback_group=group)
+        self.create_service(SetBool, names.SRV_STREAM, self._stream, callback_group=group)
+        self._wind_lock = threading.Lock()
+        self._rate_prev = (time.monotonic(), 0)
+        self.link = RobotLink(self.config, self)
+        self.create_timer(1.0 / self.config.diagnostics_rate, self._publish_diagnostics)
+        self.link.start()
+        self.get_logger().info(f'driver on {self.config.port} at {self.config.baud} baud')
+
+    # ---- LinkListener (called on the link's I/O thread) ---------------------------------
+
+    def on_imu(self, sample: ImuSample, stamp_ns: int) -> None:
+        raw, data = imu_messages(sample, stamp_ns, self.config.frame_id, self.noise)
+        self._pub_raw.publish(raw)
+        self._pub_data.publish(data)
+
+    def on_aux(self, aux: ImuAux, stamp_ns: int) -> None:
+        self._pub_mag.publish(mag_message(aux, stamp_ns, self.config.frame_id, self.noise))
+        self._pub_temp.publish(temperature_message(aux, stamp_ns, self.config.frame_id))
+
+    def on_status(self, status: Status) -> None:
+        pass   # kept by the link as last_status; reported in /diagnostics
+
+    def on_event(self, event: Event, stamp_ns: int) -> None:
+        msg = robot_event_message(event, stamp_ns, time.time_ns(), self.config.frame_id)
+        self._pub_events.publish(msg)
+        self.get_logger().info(f'robot event {msg.source} (id {event.event_id})')
+
+    def on_link(self, state: LinkState, reason: str) -> None:
+        log = self.get_logger()
+        (log.info if state is LinkState.UP else log.warning)(f'link {state.value}: {reason}')
+
+    # ---- services -----------------------------------------------------------------------
+
+    def _run_command(self, build, what: str, response):
+        """Send one command; fill a Trigger/SetBool response with the outcome."""
+        try:
+            result = self.link.command(build)
+        except (LinkDown, CommandTimeout) as exc:
+            response.success, response.message = False, f'{what}: {exc}'
+            return response, None
+        response.success = result is Result.OK
+        response.message = f'{what}: ok' if response.success else f'{what}: {self._explain(result)}'
+        return response, result
+
+    def _explain(self, result: Result) -> str:
+        status = self.link.last_status
+        state = RobotState(status.state).name if status and status.state in RobotState._value2member_map_ else '?'
+        faults = fault_names(status.faults) if status else '?'
+        return RESULT_TEXT.get(result, result.name).format(state=state, faults=faults)
+
+    def _ping(self, request, response):
+        try:
+            reply, rtt = self.link.ping()
+        except (LinkDown, CommandTimeout) as exc:
+            response.success, response.message = False, f'ping: {exc}'
+            return response
+        response.success = self.link.state is LinkState.UP
+        response.message = (f'firmware {reply.fw_major}.{reply.fw_minor}.{reply.fw_patch}, protocol '
+                            f'{reply.proto_version}, boot id {reply.boot_id:08x}, rtt {rtt * 1e3:.1f} ms')
+        if not response.success:
+            response.message += ' (protocol version mismatch: not commandable)'
+        return response
+
+    def _arm(self, request, response):
+        return self._run_command(lambda cid: ArmCmd(cid), 'arm', response)[0]
+
+    def _disarm(self, request, response):
+        return self._run_command(lambda cid: DisarmCmd(cid), 'disarm', response)[0]
+
+    def _stop(self, request, response):
+        return self._run_command(lambda cid: ReelStop(cid), 'stop', response)[0]
+
+    def _estop(self, request, response):
+        return self._run_command(lambda cid: EstopCmd(cid), 'estop', response)[0]
+
+    def _wind(self, request, response):
+        speed = self.get_parameter('wind_speed').value
+        duration = self.get_parameter('wind_max_duration').value
+        if not (isinstance(speed, (int, float)) and 0 < speed <= 1):
+            response.success, response.message = False, f'wind: wind_speed {speed!r} not in (0, 1]'
+            return response
+        if not (isinstance(duration, (int, float)) and 0.001 <= duration <= 65.535):
+            response.success, response.message = False, f'wind: wind_max_duration {duration!r} not in 0.001..65.535 s'
+            return response
+        if not self._wind_lock.acquire(blocking=False):
+            response.success, response.message = False, 'wind: another wind request is in progress'
+            return response
+        try:
+            build = lambda cid: ReelWind(cid, max(1, round(speed * 1000)), max(1, round(duration * 1000)))  # noqa: E731
+            response, result = self._run_command(build, 'wind', response)
+            if result is None:
+                # no ACK: the robot may be winding; stop it so nothing is left half-changed
+                try:
+                    self.link.command(lambda cid: ReelStop(cid), timeout=0.5)
+                    response.message += ' (reel stop sent)'
+                except (LinkDown, CommandTimeout):
+                    response.message += ' (reel stop could not be confirmed: the robot watchdog stops it)'
+            elif response.success:
+                response.message = f'wind: winding at {speed:.2f} for at most {duration:.1f} s'
+            return response
+        finally:
+            self._wind_lock.release()
+
+    def _stream(self, request, response):
+        fields_ = int(StreamField.ALL) if request.data else int(StreamField.NONE)
+        what = 'stream on' if request.data else 'stream off'
+        return self._run_command(lambda cid: StreamConfig(cid, self.config.imu_rate, fields_), what, response)[0]
+
+    # ---- diagnostics --------------------------------------------------------------------
+
+    def _publish_diagnostics(self) -> None:
+        now = time.monotonic()
+        t_prev, n_prev = self._rate_prev
+        n = self.link.stats.imu_frames
+        rate = (n - n_prev) / (now - t_prev) if now > t_prev else 0.0
+        self._rate_prev = (now, n)
+        health = link_health(self.link, rate)
+        status = DiagnosticStatus(level=bytes([health.level]), name=f'{self.get_namespace().strip("/")}/driver',
+                                  message=health.message, hardware_id=self.config.port,
+                                  values=[KeyValue(key=k, value=v) for k, v in health.values])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = time_from_ns(time.time_ns())
+        self._pub_diag.publish(msg)
+
+    def close(self) -> None:
+        """Stop the reel and close the port (called at shutdown)."""
+        self.link.stop(stop_reel=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console entry point `clover_driver_node`."""
+    rclpy.init(args=sys.argv if argv is None else argv)
+    try:
+        node = DriverNode()
+    except DriverConfigError as exc:
+        print(f'clover_driver: {exc}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    executor = MultiThreadedExecutor(num_threads=4)
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.close()
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
