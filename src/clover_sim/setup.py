@@ -20,5 +20,7 @@ setup(
     maintainer_email='clover-lab@example.org',
     description="The CLOVER paper's dynamical model and a virtual robot that speaks the real wire protocol.",
     license='Apache-2.0',
-    entry_points={'console_scripts': [], 'clover.commands': ['model = clover_sim.model_cli:register']},
+    entry_points={'console_scripts': ['clover_sim_node = clover_sim.node:main'],
+                  'clover.commands': ['model = clover_sim.model_cli:register',
+                                      'sim = clover_sim.sim_cli:register']},
 )

@@ -1,0 +1,393 @@
+"""The robot's MCU firmware as a pure state machine (docs/protocol.md): no I/O, no threads.
+
+Driven by an explicit clock: `step(t)` runs everything due up to true time t (s) and `feed(data,
+t)` / `handle(msg, t)` take what the PC sent; all return [(t_send, Message)] in time order. The
+MCU stamps (uint32 us) come from McuClock, so offset/drift/wrap are applied on the wire only.
+"""
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass, field
+
+from clover_msgs_py.protocol import (PROTOCOL_VERSION, Ack, ArmCmd, Deframer, DisarmCmd, EstopCmd,
+                                     Event, EventKind, Fault, GetParam, Heartbeat, Hello,
+                                     HelloReply, Message, ParamId, ParamValue, ReelState, ReelStop,
+                                     ReelWind, Result, RobotState, SetParam, Status, StreamConfig,
+                                     StreamField, TimeEcho, is_command)
+
+from .errors import SimInputError
+from .imu_synth import ImuConfig, ImuSynth, McuClock
+from .jump_profile import JumpProfile
+from .plant import JumpTimes, Plant
+from .truth import JumpTruth
+
+FW_VERSION = (1, 0, 0)
+EVENT_REPEATS = (0.0, 0.020, 0.060)   # s: each EVENT is sent 3 times with the same event_id
+DEDUP_SIZE = 16
+SLOW_HZ = 10.0                        # IMU_AUX and STATUS rate
+ACCEL_RANGES = (2.0, 4.0, 8.0, 16.0)
+TX_DELAY = 50e-6                      # s, MCU processing time between a frame's arrival and reply
+
+
+@dataclass(frozen=True)
+class FirmwareConfig:
+    """Firmware settings at boot (the SET_PARAM parameters' defaults) and the sensor model."""
+    imu: ImuConfig = field(default_factory=ImuConfig)
+    clock: McuClock = field(default_factory=McuClock)
+    seed: int = 0
+    watchdog_ms: float = 300.0
+    reel_max_speed: float = 1.0      # rad/s of theta at speed 1000 permille
+    boot_time: float = 0.02          # s from power-on to IDLE
+    battery_mv: int = 7400
+
+    def __post_init__(self) -> None:
+        if not 10 <= self.watchdog_ms <= 3.6e6:
+            raise SimInputError(f'watchdog {self.watchdog_ms:g} ms is not in 10..3600000')
+        if not 0 < self.reel_max_speed <= 100:
+            raise SimInputError(f'reel max speed {self.reel_max_speed:g} rad/s is not in (0, 100]')
+
+
+class Firmware:
+    """The MCU: state machine, command de-dup, watchdog, events, streams, receive counters."""
+
+    def __init__(self, config: FirmwareConfig, profile: JumpProfile, t_boot: float = 0.0) -> None:
+        self.config = config
+        self.plant = Plant(profile)
+        self._rng = random.Random(config.seed)
+        self.imu = ImuSynth(config.imu, seed=config.seed)
+        self.truths: list[JumpTruth] = []
+        self.tx_overflows = 0
+        self.boot_ids: list[int] = []
+        self._boot(t_boot)
+
+    # ---- boot and clock ---------------------------------------------------------------------
+
+    def _boot(self, t: float) -> None:
+        """Power-on state: new boot id, tables cleared, streams off, parameters at defaults."""
+        c = self.config
+        self.boot_id = self._rng.getrandbits(32) or 1
+        self.boot_ids.append(self.boot_id)
+        self.t_boot = t
+        self.t = t
+        self.state = RobotState.BOOT
+        self.faults = Fault.NONE
+        self.clearable = False
+        self.deframer = Deframer()
+        self._dedup: dict[tuple[int, int], tuple[int, Message | None]] = {}
+        self._seq = 0
+        self._event_id = 0
+        self._pending: list[tuple[float, Message]] = []
+        self.version_ok = True
+        self.last_cmd_id = 0
+        self.watchdog_ms = c.watchdog_ms
+        self.reel_max_speed = c.reel_max_speed
+        self.imu_rate = c.imu.rate_hz
+        self.imu.accel_range_g = c.imu.accel_range_g
+        self.fields = StreamField.NONE
+        self._next_imu = self._next_slow = math.inf
+        self._last_rx = t
+        self._wind_deadline = math.inf
+        self._jump: JumpTimes | None = None
+        self._jump_phase = 0          # 0 none, 1 released (takeoff due), 2 airborne (landing due)
+        self.plant.stop_wind(t)
+
+    def reboot(self, t: float) -> list[tuple[float, Message]]:
+        """MCU reset at true time t (fault injection): new boot id, MCU clock restarts at 0."""
+        out = self.step(t)
+        self._boot(t)
+        return out + self.step(t)
+
+    def stamp(self, t: float) -> int:
+        """MCU microsecond stamp (uint32) of true time t."""
+        return self.config.clock.stamp(t, self.t_boot)
+
+    def next_seq(self) -> int:
+        """Sequence number of the next frame the MCU sends (+1 per frame, wraps)."""
+        seq = self._seq
+        self._seq = (seq + 1) & 0xFF
+        return seq
+
+    # ---- time -------------------------------------------------------------------------------
+
+    def _due(self) -> tuple[float, str]:
+        """The earliest scheduled action and its time."""
+        cands = [(self._next_imu, 'imu'), (self._next_slow, 'slow')]
+        if self.state == RobotState.BOOT:
+            cands.append((self.t_boot + self.config.boot_time, 'booted'))
+        if self._pending:
+            cands.append((self._pending[0][0], 'pending'))
+        if self.state == RobotState.WINDING:
+            cands.append((self._wind_deadline, 'reel_timeout'))
+            due = self.plant.release_due()
+            if due is not None:
+                cands.append((due, 'release'))
+        if self.state in (RobotState.ARMED, RobotState.WINDING) or self.plant.winding:
+            cands.append((self._last_rx + self.watchdog_ms / 1e3, 'watchdog'))
+        if self._jump is not None and self._jump_phase == 1:
+            cands.append((self._jump.t_takeoff, 'takeoff'))
+        if self._jump is not None and self._jump_phase == 2:
+            cands.append((self._jump.t_landing, 'landing'))
+        return min(cands)
+
+    def next_due(self) -> float:
+        """True time of the next scheduled action (for the server's sleep)."""
+        return self._due()[0]
+
+    def step(self, t: float) -> list[tuple[float, Message]]:
+        """Run everything scheduled up to true time t; the frames to send, in time order."""
+        out: list[tuple[float, Message]] = []
+        while True:
+            t_due, what = self._due()
+            if t_due > t:
+                break
+            self.t = max(self.t, t_due)
+            getattr(self, '_on_' + what)(t_due, out)
+        self.t = max(self.t, t)
+        out.sort(key=lambda item: item[0])
+        return out
+
+    def _on_booted(self, t: float, out: list) -> None:
+        self.state = RobotState.IDLE if self.plant.docked else RobotState.LANDED
+        self._event(EventKind.BOOT, t, 0)
+
+    def _on_pending(self, t: float, out: list) -> None:
+        out.append(self._pending.pop(0))
+
+    def _on_imu(self, t: float, out: list) -> None:
+        out.append((t, self.imu.sample(t, self.plant, self.stamp(t))))
+        self._next_imu = t + 1.0 / self.imu_rate
+
+    def _on_slow(self, t: float, out: list) -> None:
+        if self.fields & StreamField.IMU_AUX:
+            out.append((t, self.imu.aux(self.stamp(t))))
+        if self.fields & StreamField.STATUS:
+            out.append((t, self.status(t)))
+        self._next_slow = t + 1.0 / SLOW_HZ
+
+    def _on_reel_timeout(self, t: float, out: list) -> None:
+        self.plant.stop_wind(t)
+        self.state = RobotState.ARMED
+        self._wind_deadline = math.inf
+        self._event(EventKind.REEL_TIMEOUT, t, 0)
+
+    def _on_release(self, t: float, out: list) -> None:
+        self._jump = self.plant.release(t)
+        self._jump_phase = 1
+        self._wind_deadline = math.inf
+        if self.state == RobotState.WINDING:
+            self.state = RobotState.RELEASED
+        self._event(EventKind.LATCH_RELEASE, t, int(round(self._jump.theta_release * 1e6)))
+
+    def _on_takeoff(self, t: float, out: list) -> None:
+        self._jump_phase = 2
+        if self.state == RobotState.RELEASED:
+            self.state = RobotState.AIRBORNE
+        self._event(EventKind.TAKEOFF, t, 0)
+
+    def _on_landing(self, t: float, out: list) -> None:
+        self._jump_phase = 0
+        if self.state == RobotState.AIRBORNE:
+            self.state = RobotState.LANDED
+        self._event(EventKind.LANDING, t, 0)
+        self.truths.append(self._truth(self._jump))
+
+    def _on_watchdog(self, t: float, out: list) -> None:
+        self.plant.stop_wind(t)
+        self._wind_deadline = math.inf
+        self._latch(Fault.WATCHDOG)
+        self._event(EventKind.WATCHDOG, t, int(round((t - self._last_rx) * 1e3)))
+
+    def _latch(self, fault: Fault) -> None:
+        self.faults |= fault
+        self.clearable = False
+        self.state = RobotState.FAULT
+
+    def _event(self, kind: EventKind, t: float, value: int) -> None:
+        """Queue an EVENT stamped at t, sent at t, t+20 ms, t+60 ms with one event_id."""
+        self._event_id = (self._event_id + 1) & 0xFFFF
+        msg = Event(event_id=self._event_id, kind=int(kind), t_us=self.stamp(t), value=value)
+        self._pending.extend((t + dt, msg) for dt in EVENT_REPEATS)
+        self._pending.sort(key=lambda item: item[0])
+
+    def _truth(self, jump: JumpTimes) -> JumpTruth:
+        p = jump.profile
+        return JumpTruth(
+            index=jump.index, boot_id=self.boot_id, t_release=jump.t_release,
+            t_takeoff=jump.t_takeoff, t_landing=jump.t_landing,
+            mcu_release_us=self.stamp(jump.t_release), mcu_takeoff_us=self.stamp(jump.t_takeoff),
+            mcu_landing_us=self.stamp(jump.t_landing), theta_release=jump.theta_release,
+            flight_time=p.flight_time, v0=p.v0, apex=p.apex, E_K=p.E_K, E_P=p.E_P,
+            efficiency=p.efficiency, E_K_dyad=p.E_K_dyad, E_P_dyad=p.E_P_dyad, mass=p.mass)
+
+    def status(self, t: float) -> Status:
+        """The STATUS frame for time t."""
+        s = self.deframer.stats
+        bad = s.bad_lengths + s.unknown_types + s.cobs_errors + s.overflows
+        m = 0xFFFFFFFF
+        return Status(t_us=self.stamp(t), boot_id=self.boot_id, state=int(self.state),
+                      faults=int(self.faults),
+                      reel=int(ReelState.WINDING if self.plant.winding else ReelState.STOPPED),
+                      battery_mv=self.config.battery_mv - (150 if self.plant.winding else 0),
+                      rx_frames=s.frames_ok & m, rx_crc_errors=s.crc_errors & m,
+                      rx_bad_frames=bad & m, tx_overflows=self.tx_overflows & m,
+                      last_cmd_id=self.last_cmd_id)
+
+    # ---- input ------------------------------------------------------------------------------
+
+    def feed(self, data: bytes, t: float) -> list[tuple[float, Message]]:
+        """Bytes from the PC arriving at true time t, through the firmware's own Deframer."""
+        out = self.step(t)
+        for frame in self.deframer.feed(data):
+            out += self.handle(frame.message, t)
+        return out
+
+    def redock(self, t: float) -> list[tuple[float, Message]]:
+        """The manual re-dock (sim command): LANDED -> IDLE, EVENT REDOCK; False-y if not landed."""
+        out = self.step(t)
+        if self._jump_phase != 0 or self.plant.docked:
+            return out
+        self.plant.redock(t)
+        if self.state == RobotState.LANDED:
+            self.state = RobotState.IDLE
+        self._event(EventKind.REDOCK, t, 0)
+        return out + self.step(t)
+
+    def handle(self, msg: Message, t: float) -> list[tuple[float, Message]]:
+        """One valid frame from the PC at true time t: resets the watchdog, answers it."""
+        out = self.step(t)
+        self._last_rx = t
+        tx = t + TX_DELAY
+        if isinstance(msg, Hello):
+            self.version_ok = msg.proto_version == PROTOCOL_VERSION
+            out.append((tx, HelloReply(proto_version=PROTOCOL_VERSION, fw_major=FW_VERSION[0],
+                                       fw_minor=FW_VERSION[1], fw_patch=FW_VERSION[2],
+                                       boot_id=self.boot_id, mcu_time_us=self.stamp(tx),
+                                       state=int(self.state))))
+        elif isinstance(msg, Heartbeat):
+            out.append((tx, TimeEcho(pc_time_ns=msg.pc_time_ns, mcu_rx_us=self.stamp(t),
+                                     mcu_tx_us=self.stamp(tx))))
+        elif is_command(msg):
+            self.last_cmd_id = msg.cmd_id
+            key = (int(msg.TYPE), msg.cmd_id)
+            if key in self._dedup:
+                result, extra = self._dedup[key]       # a retransmission: answer, don't re-run
+            else:
+                if not self.version_ok:
+                    result, extra = Result.VERSION, None
+                else:
+                    result, extra = self._execute(msg, t)
+                self._dedup[key] = (int(result), extra)
+                while len(self._dedup) > DEDUP_SIZE:
+                    self._dedup.pop(next(iter(self._dedup)))
+            out.append((tx, Ack(cmd_type=int(msg.TYPE), cmd_id=msg.cmd_id, result=int(result))))
+            if extra is not None:
+                out.append((tx, extra))
+        out += self.step(t)
+        out.sort(key=lambda item: item[0])
+        return out
+
+    def _execute(self, msg: Message, t: float) -> tuple[Result, Message | None]:
+        """Run a new command; its Result and an extra reply (PARAM) or None."""
+        S = RobotState
+        state = self.state
+        if isinstance(msg, EstopCmd):
+            self.plant.stop_wind(t)
+            self._wind_deadline = math.inf
+            self._latch(Fault.ESTOP)
+            self._event(EventKind.ESTOP, t, 0)
+            return Result.OK, None
+        if isinstance(msg, ReelStop):
+            self.plant.stop_wind(t)
+            if state == S.WINDING:
+                self.state = S.ARMED
+                self._wind_deadline = math.inf
+            return Result.OK, None
+        if isinstance(msg, StreamConfig):
+            if not 1 <= msg.rate_hz <= 1000 or msg.fields & ~int(StreamField.ALL):
+                return Result.RANGE, None
+            self.fields = StreamField(msg.fields)
+            self.imu_rate = float(msg.rate_hz)
+            self._reschedule(t)
+            return Result.OK, None
+        if isinstance(msg, SetParam):
+            return self._set_param(msg, t)
+        if isinstance(msg, GetParam):
+            value = self._param(msg.param)
+            if value is None:
+                return Result.UNKNOWN, None
+            return Result.OK, ParamValue(cmd_id=msg.cmd_id, param=msg.param, value=value)
+        if state == S.BOOT:
+            return Result.BAD_STATE, None
+        if isinstance(msg, ArmCmd):
+            if state in (S.IDLE, S.ARMED):
+                self.state = S.ARMED
+                return Result.OK, None
+            if state == S.FAULT:
+                if not self.clearable:
+                    return Result.FAULT, None
+                self.faults, self.clearable = Fault.NONE, False
+                if not self.plant.docked or self._jump_phase:
+                    self.state = S.LANDED if self._jump_phase == 0 else S.AIRBORNE
+                    return Result.BAD_STATE, None     # faults cleared, but the robot is not docked
+                self.state = S.ARMED
+                return Result.OK, None
+            return Result.BAD_STATE, None
+        if isinstance(msg, DisarmCmd):
+            self.plant.stop_wind(t)
+            self._wind_deadline = math.inf
+            if state in (S.ARMED, S.WINDING):
+                self.state = S.IDLE
+            elif state == S.FAULT:
+                self.clearable = True
+            return Result.OK, None
+        if isinstance(msg, ReelWind):
+            if state == S.FAULT:
+                return Result.FAULT, None
+            if state == S.WINDING:
+                return Result.BUSY, None
+            if state != S.ARMED:
+                return Result.BAD_STATE, None
+            if not 1 <= msg.speed_permille <= 1000 or msg.max_duration_ms == 0:
+                return Result.RANGE, None
+            frac = msg.speed_permille / 1000.0
+            self.plant.start_wind(t, frac * self.reel_max_speed, frac)
+            self._wind_deadline = t + msg.max_duration_ms / 1e3
+            self.state = S.WINDING
+            return Result.OK, None
+        return Result.UNKNOWN, None
+
+    def _reschedule(self, t: float) -> None:
+        """Restart the periodic streams after STREAM or an IMU rate change."""
+        self._next_imu = t + 1.0 / self.imu_rate if self.fields & StreamField.IMU else math.inf
+        slow = self.fields & (StreamField.IMU_AUX | StreamField.STATUS)
+        self._next_slow = t + 1.0 / SLOW_HZ if slow else math.inf
+
+    def _param(self, param: int) -> float | None:
+        return {int(ParamId.IMU_RATE_HZ): self.imu_rate,
+                int(ParamId.ACCEL_RANGE_G): self.imu.accel_range_g,
+                int(ParamId.WATCHDOG_MS): self.watchdog_ms,
+                int(ParamId.REEL_MAX_SPEED): self.reel_max_speed}.get(param)
+
+    def _set_param(self, msg: SetParam, t: float) -> tuple[Result, Message | None]:
+        v = msg.value
+        if self._param(msg.param) is None:
+            return Result.UNKNOWN, None
+        ok = math.isfinite(v)
+        if ok and msg.param == ParamId.IMU_RATE_HZ and 1 <= v <= 1000:
+            self.imu_rate = float(v)
+            if self.fields & StreamField.IMU:
+                self._next_imu = t + 1.0 / self.imu_rate
+        elif ok and msg.param == ParamId.ACCEL_RANGE_G and v in ACCEL_RANGES:
+            self.imu.accel_range_g = float(v)
+        elif ok and msg.param == ParamId.WATCHDOG_MS and 10 <= v <= 3.6e6:
+            self.watchdog_ms = float(v)
+        elif ok and msg.param == ParamId.REEL_MAX_SPEED and 0 < v <= 100:
+            if self.plant.winding:
+                return Result.BUSY, ParamValue(cmd_id=msg.cmd_id, param=msg.param,
+                                               value=self.reel_max_speed)
+            self.reel_max_speed = float(v)
+        else:
+            result = Result.RANGE
+            return result, ParamValue(cmd_id=msg.cmd_id, param=msg.param, value=self._param(msg.param))
+        return Result.OK, ParamValue(cmd_id=msg.cmd_id, param=msg.param, value=self._param(msg.param))

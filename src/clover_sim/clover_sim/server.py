@@ -1,0 +1,228 @@
+"""The real-time loop: firmware + IMU + fault injection + transport, paced by the wall clock.
+
+Simulation time t = speed x (wall time since start): speed 1 is real time, `--fast` runs
+faster for tests whose peer does not depend on wall-clock timing (the watchdog counts
+simulation time, so such a peer raises WATCHDOG_MS or heartbeats `speed` times faster).
+"""
+from __future__ import annotations
+
+import math
+import os
+import queue
+import select
+import sys
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from clover_msgs_py.protocol import ImuSample, encode
+
+from .faults import Delivery, FaultConfig, Injector
+from .firmware import Firmware, FirmwareConfig
+from .jump_profile import JumpProfile
+from .truth import JumpTruth, write_json
+
+MAX_SLEEP = 0.005     # s of wall time between polls of the link at most
+
+
+@dataclass(frozen=True)
+class ServerConfig:
+    """How the loop runs: pacing, automatic re-dock, outputs."""
+    speed: float = 1.0                  # simulation seconds per wall second
+    auto_redock: float | None = None    # s after landing; None = wait for the redock command
+    truth_json: str | None = None
+    stdin_commands: bool = False        # read 'redock' / 'reboot' / 'quit' lines from stdin
+    exit_on_stdin_eof: bool = False
+
+
+class SimServer:
+    """Serves the firmware on a transport; call run() (blocking) and stop() from elsewhere."""
+
+    def __init__(self, fw_config: FirmwareConfig, profile: JumpProfile, transport,
+                 faults: FaultConfig = FaultConfig(), config: ServerConfig = ServerConfig(),
+                 on_truth: Callable[[JumpTruth], None] | None = None,
+                 log: Callable[[str], None] | None = None) -> None:
+        self.fw = Firmware(fw_config, profile)
+        self.transport = transport
+        self.faults = faults
+        self.config = config
+        self.on_truth = on_truth
+        self.log = log or (lambda text: print(text, file=sys.stderr, flush=True))
+        self.tx_inj = Injector(faults.drop_rate if faults.direction in ('tx', 'both') else 0.0,
+                               faults.flip_rate if faults.direction in ('tx', 'both') else 0.0,
+                               faults.seed)
+        self.rx_inj = Injector(faults.drop_rate if faults.direction in ('rx', 'both') else 0.0,
+                               faults.flip_rate if faults.direction in ('rx', 'both') else 0.0,
+                               faults.seed + 1)
+        self.delivery = Delivery(faults.latency, faults.burst, faults.burst_timeout)
+        self._commands: queue.Queue[str] = queue.Queue()
+        self._stop = False
+        self.link_drops = 0
+        self.link_lost_bytes = 0
+        self.reboots = 0
+        self._link_up_at: float | None = None
+        self._next_drop = faults.link_drop_after if faults.link_drop_after else math.inf
+        self._reboot_at = faults.reboot_after if faults.reboot_after else math.inf
+        self._redock_at = math.inf
+        self._imu_late: list[float] = []       # wall lateness of each IMU frame's write (s)
+        self._imu_wall: list[float] = []       # wall time of each IMU frame's write
+        self._n_truth = 0
+        self.t = 0.0
+
+    # ---- control from other threads ----------------------------------------------------------
+
+    def request(self, command: str) -> None:
+        """Queue 'redock', 'reboot' or 'quit' (thread-safe)."""
+        self._commands.put(command)
+
+    def stop(self) -> None:
+        self._stop = True
+
+    # ---- reporting ----------------------------------------------------------------------------
+
+    def timing(self) -> dict:
+        """IMU write timing: lateness vs schedule and interval error at the link, in ms."""
+        out = {'imu_frames': len(self._imu_late)}
+        if len(self._imu_late) > 2:
+            late = np.array(self._imu_late) * 1e3
+            wall = np.diff(np.array(self._imu_wall))
+            err = np.abs(wall * self.config.speed - 1.0 / self.fw.imu_rate) * 1e3 / self.config.speed
+            out.update(lateness_p50_ms=float(np.percentile(late, 50)),
+                       lateness_p99_ms=float(np.percentile(late, 99)),
+                       interval_err_p50_ms=float(np.percentile(err, 50)),
+                       interval_err_p99_ms=float(np.percentile(err, 99)))
+        return out
+
+    def injected(self) -> dict:
+        """Everything the fault injection did, per direction, plus link drops and reboots."""
+        return {'tx': self.tx_inj.counts.to_dict(), 'rx': self.rx_inj.counts.to_dict(),
+                'link_drops': self.link_drops, 'link_lost_bytes': self.link_lost_bytes,
+                'reboots': self.reboots, 'boot_ids': list(self.fw.boot_ids),
+                'tx_overflow_bytes': self.transport.tx_overflow_bytes}
+
+    def write_truth(self) -> None:
+        if self.config.truth_json:
+            write_json(self.config.truth_json, self.fw.truths, self.injected(),
+                       {'timing': self.timing(), 'sim_time': self.t, 'device': self.transport.path})
+
+    # ---- the loop -----------------------------------------------------------------------------
+
+    def _emit(self, out, t: float) -> None:
+        for ts, msg in out:
+            frame = encode(msg, self.fw.next_seq())
+            if isinstance(msg, ImuSample):
+                self._imu_pending.append(ts)
+            self.delivery.push(self.tx_inj.damage(frame), ts)
+
+    def _link_events(self, t: float) -> list:
+        out = []
+        if t >= self._next_drop:
+            self.transport.drop()
+            self.link_drops += 1
+            self.link_lost_bytes += self.delivery.clear()
+            self._link_up_at = t + self.faults.link_down
+            n = self.faults.link_drop_count
+            self._next_drop = (self.faults.link_drop_after * (self.link_drops + 1)
+                               if self.link_drops < n else math.inf)
+            self.log(f'sim: link dropped at t={t:.3f} s ({self.link_drops}/{n})')
+        if self._link_up_at is not None and t >= self._link_up_at:
+            self.transport.reopen()
+            self._link_up_at = None
+            self.log(f'sim: link back at t={t:.3f} s on {self.transport.path}')
+        if t >= self._reboot_at:
+            self._reboot_at = math.inf
+            self.reboots += 1
+            out += self.fw.reboot(t)
+            self.log(f'sim: MCU reboot at t={t:.3f} s, boot id {self.fw.boot_id:#010x}')
+        if t >= self._redock_at:
+            self._redock_at = math.inf
+            out += self.fw.redock(t)
+        while not self._commands.empty():
+            cmd = self._commands.get()
+            if cmd == 'redock':
+                out += self.fw.redock(t)
+            elif cmd == 'reboot':
+                self.reboots += 1
+                out += self.fw.reboot(t)
+            elif cmd == 'quit':
+                self._stop = True
+        return out
+
+    def _read_stdin(self) -> None:
+        try:
+            data = os.read(0, 4096)
+        except OSError:
+            data = b''
+        if not data:
+            self._stdin_open = False
+            if self.config.exit_on_stdin_eof:
+                self._stop = True
+            return
+        self._stdin_buf += data
+        while b'\n' in self._stdin_buf:
+            line, _, rest = self._stdin_buf.partition(b'\n')
+            self._stdin_buf = rest
+            word = line.decode(errors='replace').strip()
+            if word:
+                self.request(word)
+
+    def run(self, duration: float | None = None) -> None:
+        """Serve until stop() / 'quit' / `duration` s of simulation time."""
+        speed = self.config.speed
+        self._imu_pending: list[float] = []
+        self._stdin_open = self.config.stdin_commands
+        self._stdin_buf = b''
+        t0 = time.monotonic()
+        try:
+            while not self._stop:
+                wall = time.monotonic()
+                t = (wall - t0) * speed
+                self.t = t
+                if duration is not None and t >= duration:
+                    break
+                out = self._link_events(t)
+                data = self.transport.read()
+                if data:
+                    data = self.rx_inj.damage(data) if self.rx_inj.active else data
+                    out += self.fw.feed(data, t)
+                out += self.fw.step(t)
+                self._emit(out, t)
+                self.fw.tx_overflows = self.transport.tx_overflows
+                ready = self.delivery.pop(t)
+                if ready:
+                    self.transport.write(ready)
+                    now = time.monotonic()
+                    for ts in self._imu_pending:
+                        self._imu_late.append(now - (t0 + ts / speed))
+                        self._imu_wall.append(now)
+                    self._imu_pending.clear()
+                else:
+                    self.transport.flush()
+                if len(self.fw.truths) > self._n_truth:
+                    for truth in self.fw.truths[self._n_truth:]:
+                        self.log(f'sim: jump {truth.index}: release {truth.t_release:.4f} s, '
+                                 f'take-off {truth.t_takeoff:.4f} s, landing {truth.t_landing:.4f} s, '
+                                 f'v0 {truth.v0:.3f} m/s')
+                        if self.on_truth:
+                            self.on_truth(truth)
+                    self._n_truth = len(self.fw.truths)
+                    if self.config.auto_redock is not None:
+                        self._redock_at = t + self.config.auto_redock
+                    self.write_truth()
+                due = min(self.fw.next_due(), self.delivery.next_due(), self._next_drop,
+                          self._reboot_at, self._redock_at,
+                          self._link_up_at if self._link_up_at is not None else math.inf)
+                if self.faults.latency == 0 and not self.faults.burst:
+                    due = min(due, self.fw.next_due())
+                timeout = max(0.0, min(MAX_SLEEP, (due - (time.monotonic() - t0) * speed) / speed))
+                fds = [self.transport.fileno()] if self.transport.fileno() >= 0 else []
+                if self._stdin_open:
+                    fds.append(0)
+                if timeout > 0:
+                    r, _, _ = select.select(fds, [], [], timeout)
+                    if 0 in r:
+                        self._read_stdin()
+        finally:
+            self.write_truth()

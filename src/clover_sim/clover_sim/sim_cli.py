@@ -1,0 +1,125 @@
+"""`clover sim`: run the virtual CLOVER robot on a pty (or socket://) and print where it is."""
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+
+from .errors import SimInputError
+from .faults import DIRECTIONS, FaultConfig
+from .firmware import FirmwareConfig
+from .imu_synth import ImuConfig, McuClock
+from .server import ServerConfig, SimServer
+from .transport import PtyTransport, SocketTransport
+
+FAST_SPEED = 10.0
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The options shared by `clover sim` (and mirrored by the node's parameters)."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument('--link', metavar='PATH', help='stable symlink to the pty slave')
+    g.add_argument('--socket', metavar='PORT', type=int,
+                   help='serve TCP on 127.0.0.1:PORT instead of a pty (0 = any free port)')
+    p.add_argument('--params', metavar='FILE', help='model parameter YAML (default: demonstrator)')
+    p.add_argument('--set', metavar='NAME=VALUE', action='append', default=[],
+                   help='override one model parameter (repeatable)')
+    p.add_argument('--rate', metavar='HZ', type=float, default=150.0, help='default IMU rate')
+    p.add_argument('--accel-range', metavar='G', type=float, default=4.0, help='2, 4, 8 or 16 g')
+    p.add_argument('--noise', metavar='M/S2', type=float, default=0.08, help='accel noise stddev')
+    p.add_argument('--gyro-noise', metavar='RAD/S', type=float, default=0.003)
+    p.add_argument('--clock-offset', metavar='S', type=float, default=0.0,
+                   help='MCU clock at boot (s; large values test the uint32 wrap)')
+    p.add_argument('--clock-drift-ppm', metavar='PPM', type=float, default=0.0)
+    p.add_argument('--watchdog-ms', metavar='MS', type=float, default=300.0)
+    p.add_argument('--reel-max-speed', metavar='RAD/S', type=float, default=1.0,
+                   help='theta rate at full reel speed')
+    p.add_argument('--seed', metavar='N', type=int, default=0)
+    p.add_argument('--drop-rate', metavar='R', type=float, default=0.0, help='per byte')
+    p.add_argument('--flip-rate', metavar='R', type=float, default=0.0, help='per bit')
+    p.add_argument('--fault-direction', choices=DIRECTIONS, default='tx',
+                   help='where drops/flips apply: tx = robot->PC (default), rx, both')
+    p.add_argument('--latency', metavar='S', type=float, default=0.0)
+    p.add_argument('--burst', metavar='BYTES', type=int, default=0, help='SPP-like bursts (230)')
+    p.add_argument('--link-drop-after', metavar='S', type=float)
+    p.add_argument('--link-drop-count', metavar='N', type=int, default=1)
+    p.add_argument('--link-down', metavar='S', type=float, default=0.5)
+    p.add_argument('--reboot-after', metavar='S', type=float)
+    p.add_argument('--auto-redock', metavar='S', type=float,
+                   help='re-dock automatically S seconds after each landing')
+    p.add_argument('--truth-json', metavar='FILE', help='write the ground truth here')
+    p.add_argument('--fast', action='store_true',
+                   help=f'run faster than real time (x{FAST_SPEED:g}, or --speed)')
+    p.add_argument('--speed', metavar='X', type=float, help='simulation seconds per wall second')
+    p.add_argument('--duration', metavar='S', type=float, help='stop after S s of simulation time')
+    p.add_argument('--exit-on-stdin-eof', action='store_true', help=argparse.SUPPRESS)
+
+
+def register(subparsers) -> None:
+    """Entry point of the `clover.commands` group."""
+    p = subparsers.add_parser('sim', help='run the virtual robot on a pty / socket',
+                              description=__doc__)
+    add_arguments(p)
+    p.set_defaults(func=run)
+
+
+def _overrides(items) -> dict:
+    from .model import parse_assignment
+    return dict(parse_assignment(text) for text in items)
+
+
+def build(args, on_truth=None, log=None) -> SimServer:
+    """A SimServer from parsed options (shared with the ROS node); raises SimInputError."""
+    from . import jump_profile
+    speed = args.speed if args.speed is not None else (FAST_SPEED if args.fast else 1.0)
+    if not speed > 0:
+        raise SimInputError(f'speed {speed:g} must be > 0')
+    params = jump_profile.load(args.params, _overrides(args.set))
+    profile = jump_profile.build_profile(params)
+    imu = ImuConfig(rate_hz=args.rate, accel_range_g=args.accel_range, accel_noise=args.noise,
+                    gyro_noise=args.gyro_noise)
+    fw = FirmwareConfig(imu=imu, clock=McuClock(args.clock_offset, args.clock_drift_ppm),
+                        seed=args.seed, watchdog_ms=args.watchdog_ms,
+                        reel_max_speed=args.reel_max_speed)
+    faults = FaultConfig(drop_rate=args.drop_rate, flip_rate=args.flip_rate, latency=args.latency,
+                         burst=args.burst, link_drop_after=args.link_drop_after,
+                         link_drop_count=args.link_drop_count, link_down=args.link_down,
+                         reboot_after=args.reboot_after, direction=args.fault_direction,
+                         seed=args.seed)
+    server_cfg = ServerConfig(speed=speed, auto_redock=args.auto_redock, truth_json=args.truth_json,
+                              stdin_commands=True, exit_on_stdin_eof=args.exit_on_stdin_eof)
+    if args.auto_redock is not None and args.auto_redock < 0:
+        raise SimInputError('--auto-redock must be >= 0 s')
+    if args.socket is not None:
+        if not 0 <= args.socket <= 65535:
+            raise SimInputError(f'--socket {args.socket} is not a TCP port')
+        transport = SocketTransport(args.socket)
+    else:
+        transport = PtyTransport(args.link)
+    return SimServer(fw, profile, transport, faults, server_cfg, on_truth=on_truth, log=log)
+
+
+def run(args) -> int:
+    """Handler of `clover sim`: print the device path first, serve until signalled."""
+    server = build(args)
+    print(server.transport.path, flush=True)
+
+    def _stop(signum, frame):
+        server.stop()
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    try:
+        server.run(args.duration)
+    finally:
+        server.transport.remove_link()
+        server.transport.close()
+        timing = server.timing()
+        inj = server.injected()
+        server.log(f'sim: {len(server.fw.truths)} jumps, t={server.t:.2f} s; timing {timing}; '
+                   f'injected {inj}')
+    return 0
+
+
+if __name__ == '__main__':
+    from clover_bringup.cli import main
+    sys.exit(main(['sim'] + sys.argv[1:]))
