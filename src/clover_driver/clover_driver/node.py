@@ -34,7 +34,7 @@ RESULT_TEXT = {
     Result.BAD_STATE: 'not allowed in the robot state {state}',
     Result.RANGE: 'argument out of range',
     Result.BUSY: 'robot busy with a command of that kind',
-    Result.FAULT: 'robot faulted ({faults}): disarm, then arm to clear',
+    Result.FAULT: 'robot faulted{faults}: disarm, then arm to clear',
     Result.UNKNOWN: 'robot does not know this command',
     Result.VERSION: 'protocol version mismatch',
 }
@@ -93,8 +93,11 @@ class DriverNode(Node):
         self.get_logger().info(f'robot event {msg.source} (id {event.event_id})')
 
     def on_link(self, state: LinkState, reason: str) -> None:
-        log = self.get_logger()
-        (log.info if state is LinkState.UP else log.warning)(f'link {state.value}: {reason}')
+        # rclpy forbids one call site logging at two severities: two calls.
+        if state is LinkState.UP:
+            self.get_logger().info(f'link {state.value}: {reason}')
+        else:
+            self.get_logger().warning(f'link {state.value}: {reason}')
 
     # ---- services -----------------------------------------------------------------------
 
@@ -112,7 +115,8 @@ class DriverNode(Node):
     def _explain(self, result: Result) -> str:
         status = self.link.last_status
         state = RobotState(status.state).name if status and status.state in RobotState._value2member_map_ else '?'
-        faults = fault_names(status.faults) if status else '?'
+        # STATUS comes at 10 Hz: a fault latched a moment ago may not be in it yet
+        faults = f' ({fault_names(status.faults)})' if status and status.faults else ''
         return RESULT_TEXT.get(result, result.name).format(state=state, faults=faults)
 
     def _ping(self, request, response):

@@ -8,6 +8,7 @@ data reaches the caller through a `LinkListener`, called on the I/O thread.
 from __future__ import annotations
 
 import enum
+import logging
 import random
 import threading
 import time
@@ -25,6 +26,7 @@ from .clock import ClockSync
 from .config import DriverConfig
 from .errors import CommandTimeout, LinkDown
 
+log = logging.getLogger(__name__)
 READ_TIMEOUT = 0.01          # s: the I/O loop's tick when the line is quiet
 SAT_ACCEL = SatFlag.ACCEL_X | SatFlag.ACCEL_Y | SatFlag.ACCEL_Z
 
@@ -63,6 +65,7 @@ class LinkStats:
     commands: int = 0
     retransmissions: int = 0
     command_timeouts: int = 0
+    handler_errors: int = 0      # exceptions raised while handling a frame (logged)
     last_loss_reason: str = ''
 
 
@@ -183,7 +186,11 @@ class RobotLink:
                 t_rx = self._clock_ns()
                 self._last_rx = time.monotonic()
                 for frame in self.deframer.feed(data):
-                    self._handle(frame, t_rx)
+                    try:
+                        self._handle(frame, t_rx)
+                    except Exception:   # noqa: BLE001 - a listener bug must not kill the link
+                        self.stats.handler_errors += 1
+                        log.exception('error while handling %s', type(frame.message).__name__)
             self._tick(time.monotonic())
 
     def _open(self) -> None:

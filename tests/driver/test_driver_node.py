@@ -1,0 +1,208 @@
+"""Integration: the real driver node (subprocess) against the virtual robot on a pty.
+
+Each test gets its own ROS domain; the sim and the node are separate processes, the test talks
+to the node over ROS (RosClient) like an operator would.
+"""
+import math
+import time
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from sensor_msgs.msg import Imu, MagneticField, Temperature, TimeReference
+from std_srvs.srv import SetBool, Trigger
+
+from clover_msgs_py.contract import qos
+from clover_msgs_py.contract.convert import ns_from_time
+from clover_sim.testing import SimProcess
+
+from ..ros_harness import NodeProcess, RosClient, ros_domain, ros_env, wait_until
+
+NODE = 'clover_driver.node'
+
+
+def start_driver(port: str, domain: int, *params: str) -> NodeProcess:
+    args = ['--ros-args', '-p', f'port:={port}']
+    for p in params:
+        args += ['-p', p]
+    return NodeProcess.python(NODE, *args, env=ros_env(domain))
+
+
+def diag_values(msgs: list) -> dict:
+    """Key-values of the newest driver DiagnosticStatus."""
+    for arr in reversed(msgs):
+        for st in arr.status:
+            if st.name.endswith('driver'):
+                return {kv.key: kv.value for kv in st.values} | {'_level': st.level[0], '_message': st.message}
+    return {}
+
+
+@pytest.fixture
+def domain():
+    return ros_domain()
+
+
+def test_imu_stream_units_frames_covariance_and_rate(domain):
+    with SimProcess('--seed', '1') as sim, start_driver(
+            sim.port, domain, 'linear_acceleration_stddev:=0.1', 'frame_id:=clover_imu') as drv, \
+            RosClient(domain) as ros:
+        raw = ros.collect(Imu, 'imu/data_raw', qos.SENSOR_SUB)
+        data = ros.collect(Imu, 'imu/data', qos.SENSOR_SUB)
+        mag = ros.collect(MagneticField, 'imu/mag', qos.SENSOR_SUB)
+        temp = ros.collect(Temperature, 'imu/temperature', qos.SENSOR_SUB)
+        wait_until(lambda: len(raw) > 20, 15, 'imu/data_raw: ' + drv.output()[-400:])
+        n0, t0 = len(raw), time.monotonic()
+        time.sleep(3.0)
+        rate = (len(raw) - n0) / (time.monotonic() - t0)
+        assert 140 <= rate <= 160, rate
+        m = raw[-1]
+        assert m.header.frame_id == 'clover_imu'
+        assert m.orientation_covariance[0] == -1.0
+        assert m.linear_acceleration_covariance[0] == pytest.approx(0.01)
+        az = np.array([x.linear_acceleration.z for x in raw[-300:]])
+        assert az.mean() == pytest.approx(9.81, abs=0.1)        # at rest: +1 g up (REP 145)
+        d = data[-1]
+        assert d.orientation_covariance[0] > 0 and d.orientation.w == pytest.approx(1.0, abs=0.01)
+        stamps = [ns_from_time(x.header.stamp) for x in raw[-300:]]
+        assert all(b > a for a, b in zip(stamps, stamps[1:]))
+        assert np.median(np.diff(stamps)) == pytest.approx(1e9 / 150, rel=0.02)
+        wait_until(lambda: mag and temp, 5, 'imu/mag and imu/temperature')
+        assert 1e-6 < abs(mag[-1].magnetic_field.x) + abs(mag[-1].magnetic_field.z) < 1e-3   # tesla
+        assert 0 < temp[-1].temperature < 60
+
+
+def test_stamps_track_true_sample_times_under_latency_and_drift(domain):
+    """30 ms bursty latency both ways and 100 ppm drift: stamps within 1 ms of the true times."""
+    rate = 150
+    with SimProcess('--seed', '2', '--latency', '0.03', '--burst', '230', '--clock-drift-ppm', '100',
+                    '--clock-offset', '12.5') as sim, start_driver(sim.port, domain) as drv, \
+            RosClient(domain) as ros:
+        raw = ros.collect(Imu, 'imu/data_raw', qos.SENSOR_SUB)
+        wait_until(lambda: len(raw) > 10, 15, 'imu/data_raw: ' + drv.output()[-400:])
+        time.sleep(28)
+        epoch = sim.truth()['epoch_time_ns']
+        late = [ns_from_time(m.header.stamp) for m in raw[-150 * 8:]]      # the last 8 s
+        since = (np.array(late, dtype=np.int64) - epoch) / 1e9
+        residual = since - np.round(since * rate) / rate                   # to the sample grid
+        assert np.abs(residual).max() < 1e-3, np.abs(residual).max()
+        arrival_based = since[-1] > 0   # stamps are in the sim's time frame, not 30 ms later
+        assert arrival_based
+
+
+def test_wind_release_and_jump_events_in_order(domain):
+    with SimProcess('--seed', '3') as sim, start_driver(sim.port, domain, 'wind_speed:=1.0') as drv, \
+            RosClient(domain) as ros:
+        events = ros.collect(TimeReference, 'robot/events', qos.EVENTS)
+        wait_until(lambda: ros.call(Trigger, 'ping').success, 15, 'ping: ' + drv.output()[-400:])
+        assert ros.call(Trigger, 'arm').success
+        r = ros.call(Trigger, 'wind')
+        assert r.success, r.message
+        wait_until(lambda: any(e.source == 'landing' for e in events), 30, 'landing event')
+        kinds = [e.source for e in events if e.source in ('latch_release', 'takeoff', 'landing')]
+        assert kinds == ['latch_release', 'takeoff', 'landing']     # de-duplicated: each once
+        truth = sim.wait_truth(1)
+        jump = truth['jumps'][0]
+        by_kind = {e.source: ns_from_time(e.time_ref) for e in events}
+        flight = (by_kind['landing'] - by_kind['takeoff']) / 1e9
+        assert flight == pytest.approx(jump['flight_time'], abs=1e-3)
+        t_release = (by_kind['latch_release'] - truth['epoch_time_ns']) / 1e9
+        assert t_release == pytest.approx(jump['t_release'], abs=2e-3)
+
+
+def test_service_error_paths(domain):
+    with SimProcess('--seed', '4') as sim, start_driver(sim.port, domain) as drv, RosClient(domain) as ros:
+        raw = ros.collect(Imu, 'imu/data_raw', qos.SENSOR_SUB)
+        wait_until(lambda: ros.call(Trigger, 'ping').success, 15, 'ping: ' + drv.output()[-400:])
+        ping = ros.call(Trigger, 'ping')
+        assert 'firmware 1.0.0' in ping.message and 'protocol 1' in ping.message
+        r = ros.call(Trigger, 'wind')
+        assert not r.success and 'not allowed in the robot state IDLE' in r.message
+        assert ros.call(Trigger, 'estop').success
+        r = ros.call(Trigger, 'arm')
+        assert not r.success and 'robot faulted' in r.message and 'disarm, then arm' in r.message
+        r = ros.call(Trigger, 'wind')
+        assert not r.success and 'faulted' in r.message
+        assert ros.call(Trigger, 'disarm').success
+        assert ros.call(Trigger, 'arm').success
+        assert ros.call(Trigger, 'stop').success
+        assert ros.call(SetBool, 'stream', SetBool.Request(data=False)).success
+        time.sleep(0.5)
+        n = len(raw)
+        time.sleep(1.0)
+        assert len(raw) == n                       # stream off: nothing published
+        assert ros.call(SetBool, 'stream', SetBool.Request(data=True)).success
+        wait_until(lambda: len(raw) > n + 50, 5, 'stream back on')
+
+
+def test_link_down_services_fail_and_diagnostics_say_so(domain, tmp_path):
+    missing = str(tmp_path / 'no-such-port')
+    with start_driver(missing, domain) as drv, RosClient(domain) as ros:
+        diags = ros.collect(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
+        r = ros.call(Trigger, 'arm')
+        assert not r.success and 'link is disconnected' in r.message
+        r = ros.call(Trigger, 'wind')
+        assert not r.success and 'link is disconnected' in r.message
+        wait_until(lambda: diag_values(diags), 5, '/diagnostics')
+        values = diag_values(diags)
+        assert values['_level'] == 2 and values['link'] == 'disconnected'
+        assert 'cannot open' in values['last_loss'] or 'cannot open' in values['_message'] or \
+            'not connected' in values['_message']
+        assert drv.alive()
+
+
+@pytest.mark.parametrize('param, reason', [
+    ('imu_rate:=5000', 'imu_rate must be 1..1000 Hz'),
+    ('wind_speed:=2.0', 'wind_speed must be in (0, 1]'),
+    ('baud:=fast', "parameter 'baud'"),
+])
+def test_invalid_parameters_refuse_to_start(domain, param, reason):
+    drv = start_driver('/dev/null', domain, param)
+    code = drv.proc.wait(timeout=20)
+    out = drv.output()
+    drv.stop()
+    assert code == 2, out
+    assert reason in out and 'Traceback' not in out
+
+
+def test_link_drops_reconnect_within_two_seconds(domain, tmp_path):
+    link = str(tmp_path / 'clover-pty')
+    with SimProcess('--seed', '5', '--link-drop-after', '2', '--link-drop-count', '5', link=link) as sim, \
+            start_driver(link, domain) as drv, RosClient(domain) as ros:
+        raw = ros.collect(Imu, 'imu/data_raw', qos.SENSOR_SUB)
+        diags = ros.collect(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
+        wait_until(lambda: sim.truth().get('injected', {}).get('link_drops', 0) >= 5, 40, 'five link drops')
+        wait_until(lambda: diag_values(diags).get('reconnects') == '5', 10,
+                   'reconnects = 5: ' + str(diag_values(diags)))
+        n = len(raw)
+        wait_until(lambda: len(raw) > n + 100, 5, 'publishing after the last drop')
+        stamps = np.array([ns_from_time(m.header.stamp) for m in raw]) / 1e9
+        gaps = np.diff(stamps)
+        link_down = 0.5
+        assert (gaps > 0.2).sum() == 5, sorted(gaps)[-7:]
+        assert gaps.max() < link_down + 2.0
+        assert drv.alive()
+
+
+def test_corruption_is_rejected_and_counted_exactly(domain):
+    """1e-3 bit flips and byte drops: every published sample is one the robot sent; counts agree."""
+    with SimProcess('--seed', '6', '--flip-rate', '1e-3', '--drop-rate', '1e-3', '--tx-log') as sim, \
+            start_driver(sim.port, domain) as drv, RosClient(domain) as ros:
+        raw = ros.collect(Imu, 'imu/data_raw', qos.SENSOR_SUB)
+        diags = ros.collect(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
+        wait_until(lambda: len(raw) > 150 * 8, 30, 'eight seconds of IMU: ' + drv.output()[-400:])
+        sim.stop()
+        time.sleep(1.5)
+        truth = sim.truth()
+        sent = {tuple(s[1:]) for s in truth['tx_imu']}            # (ax, ay, az, gx, gy, gz) raw
+        published = [(round(m.linear_acceleration.x * 100), round(m.linear_acceleration.y * 100),
+                      round(m.linear_acceleration.z * 100), round(m.angular_velocity.x * 900),
+                      round(m.angular_velocity.y * 900), round(m.angular_velocity.z * 900)) for m in raw]
+        assert all(p in sent for p in published)
+        inj = truth['injected']['tx']
+        v = diag_values(diags)
+        rejected = sum(int(v[k]) for k in ('crc_errors', 'bad_lengths', 'unknown_types', 'cobs_errors'))
+        assert inj['frames_damaged'] > 50
+        assert int(v['frames_ok']) == inj['frames'] - inj['frames_lost']
+        assert rejected + int(v['overflows'] if 'overflows' in v else 0) <= inj['frames_damaged']
+        assert int(v['lost_frames']) == inj['frames_lost']
+        assert not math.isnan(float(v['imu_rate_hz']))
