@@ -156,7 +156,8 @@ class Firmware:
 
     def _on_imu(self, t: float, out: list) -> None:
         out.append((t, self.imu.sample(t, self.plant, self.stamp(t))))
-        self._next_imu = t + 1.0 / self.imu_rate
+        self._imu_k += 1
+        self._next_imu = self._imu_t0 + self._imu_k / self.imu_rate   # on a grid: no drift
 
     def _on_slow(self, t: float, out: list) -> None:
         if self.fields & StreamField.IMU_AUX:
@@ -270,14 +271,17 @@ class Firmware:
         elif is_command(msg):
             self.last_cmd_id = msg.cmd_id
             key = (int(msg.TYPE), msg.cmd_id)
+            booting = False
             if key in self._dedup:
                 result, extra = self._dedup[key]       # a retransmission: answer, don't re-run
             else:
                 if not self.version_ok:
                     result, extra = Result.VERSION, None
                 else:
+                    booting = self.state == RobotState.BOOT
                     result, extra = self._execute(msg, t)
-                self._dedup[key] = (int(result), extra)
+                if not booting:      # a command refused while booting may be retried with its id
+                    self._dedup[key] = (int(result), extra)
                 while len(self._dedup) > DEDUP_SIZE:
                     self._dedup.pop(next(iter(self._dedup)))
             out.append((tx, Ack(cmd_type=int(msg.TYPE), cmd_id=msg.cmd_id, result=int(result))))
@@ -359,6 +363,7 @@ class Firmware:
 
     def _reschedule(self, t: float) -> None:
         """Restart the periodic streams after STREAM or an IMU rate change."""
+        self._imu_t0, self._imu_k = t, 1
         self._next_imu = t + 1.0 / self.imu_rate if self.fields & StreamField.IMU else math.inf
         slow = self.fields & (StreamField.IMU_AUX | StreamField.STATUS)
         self._next_slow = t + 1.0 / SLOW_HZ if slow else math.inf
@@ -377,6 +382,7 @@ class Firmware:
         if ok and msg.param == ParamId.IMU_RATE_HZ and 1 <= v <= 1000:
             self.imu_rate = float(v)
             if self.fields & StreamField.IMU:
+                self._imu_t0, self._imu_k = t, 1
                 self._next_imu = t + 1.0 / self.imu_rate
         elif ok and msg.param == ParamId.ACCEL_RANGE_G and v in ACCEL_RANGES:
             self.imu.accel_range_g = float(v)

@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 
 from clover_msgs_py.protocol import (PROTOCOL_VERSION, Ack, Deframer, Frame, Heartbeat, Hello,
-                                     HelloReply, Message, encode)
+                                     HelloReply, Message, RobotState, encode)
 
 from .errors import SimProcessError
 
@@ -158,9 +158,15 @@ class ProtocolClient:
                     return frame.message
         raise TimeoutError('no matching frame')
 
-    def hello(self, version: int = PROTOCOL_VERSION) -> HelloReply:
-        self.send(Hello(proto_version=version, nonce=int.from_bytes(os.urandom(4), 'little')))
-        return self.wait_for(lambda m: isinstance(m, HelloReply))
+    def hello(self, version: int = PROTOCOL_VERSION, timeout: float = 5.0) -> HelloReply:
+        """Handshake, repeated every 50 ms while the MCU is still booting (state BOOT)."""
+        deadline = time.monotonic() + timeout
+        while True:
+            self.send(Hello(proto_version=version, nonce=int.from_bytes(os.urandom(4), 'little')))
+            reply = self.wait_for(lambda m: isinstance(m, HelloReply), timeout=timeout)
+            if reply.state != RobotState.BOOT or time.monotonic() > deadline:
+                return reply
+            time.sleep(0.05)
 
     def next_id(self) -> int:
         self._cmd_id = (self._cmd_id + 1) & 0xFFFF

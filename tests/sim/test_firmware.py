@@ -1,0 +1,180 @@
+"""The firmware state machine in-process, on an explicit clock (no pty, no threads)."""
+import pytest
+
+from clover_msgs_py.protocol import (PROTOCOL_VERSION, Ack, ArmCmd, DisarmCmd, EstopCmd, Event,
+                                     EventKind, Fault, GetParam, Heartbeat, Hello, HelloReply,
+                                     ImuSample, ParamId, ParamValue, ReelStop, ReelWind, Result,
+                                     RobotState, SetParam, Status, StreamConfig, TimeEcho, encode)
+from clover_sim import jump_profile
+from clover_sim.firmware import Firmware, FirmwareConfig
+from clover_sim.imu_synth import McuClock
+
+
+@pytest.fixture(scope='module')
+def profile():
+    return jump_profile.build_profile(jump_profile.load())
+
+
+def booted(profile, **kw):
+    fw = Firmware(FirmwareConfig(**kw), profile)
+    out = fw.step(0.09)
+    assert fw.state == RobotState.IDLE
+    assert [m.kind for _, m in out if isinstance(m, Event)] == [EventKind.BOOT] * 3
+    return fw
+
+
+def acks(out):
+    return [m for _, m in out if isinstance(m, Ack)]
+
+
+def run(fw, t_end, dt=0.002, heartbeat=True):
+    out = []
+    t = fw.t
+    while t < t_end:
+        t += dt
+        out += fw.handle(Heartbeat(pc_time_ns=int(t * 1e9)), t) if heartbeat else fw.step(t)
+    return out
+
+
+def test_wind_while_not_armed_is_bad_state(profile):
+    fw = booted(profile)
+    out = fw.handle(ReelWind(cmd_id=1, speed_permille=500, max_duration_ms=1000), 0.1)
+    assert acks(out) == [Ack(cmd_type=0x13, cmd_id=1, result=Result.BAD_STATE)]
+    assert fw.state == RobotState.IDLE and not fw.plant.winding
+
+
+def test_arm_wind_jump_events_in_order_and_truth(profile):
+    fw = booted(profile, watchdog_ms=60000)
+    assert acks(fw.handle(ArmCmd(cmd_id=1), 0.1))[0].result == Result.OK
+    assert acks(fw.handle(ReelWind(cmd_id=2, speed_permille=1000, max_duration_ms=65535), 0.1))[0].result == Result.OK
+    assert fw.state == RobotState.WINDING
+    assert acks(fw.handle(ReelWind(cmd_id=3, speed_permille=1000, max_duration_ms=100), 0.2))[0].result == Result.BUSY
+    out = run(fw, 4.0, dt=0.01, heartbeat=False)
+    events = [m for _, m in out if isinstance(m, Event)]
+    kinds = [m.kind for m in events]
+    assert kinds == [EventKind.LATCH_RELEASE] * 3 + [EventKind.TAKEOFF] * 3 + [EventKind.LANDING] * 3
+    assert len({m.event_id for m in events}) == 3
+    assert fw.state == RobotState.LANDED
+    (truth,) = fw.truths
+    t_rel = 0.1 + (profile.theta_standing - profile.params.theta0) / 1.0
+    assert truth.t_release == pytest.approx(t_rel, abs=1e-9)
+    assert truth.t_takeoff - truth.t_release == pytest.approx(profile.t_takeoff)
+    assert truth.t_landing - truth.t_takeoff == pytest.approx(profile.flight_time)
+    assert events[0].value == round(profile.params.theta0 * 1e6)
+    assert [e.t_us for e in events[::3]] == [truth.mcu_release_us, truth.mcu_takeoff_us, truth.mcu_landing_us]
+    # a landed robot must be re-docked before the next jump
+    assert acks(fw.handle(ArmCmd(cmd_id=4), 4.1))[0].result == Result.BAD_STATE
+    out = fw.redock(4.2)
+    assert fw.state == RobotState.IDLE
+    assert EventKind.REDOCK in [m.kind for _, m in out if isinstance(m, Event)]
+    assert acks(fw.handle(ArmCmd(cmd_id=5), 4.3))[0].result == Result.OK
+
+
+def test_event_repeats_at_0_20_60_ms(profile):
+    fw = booted(profile)
+    out = fw.handle(EstopCmd(cmd_id=9), 1.0) + fw.step(1.2)
+    times = [t for t, m in out if isinstance(m, Event)]
+    assert times == pytest.approx([1.0, 1.02, 1.06])
+
+
+def test_retransmitted_command_is_acked_not_reexecuted(profile):
+    fw = booted(profile, watchdog_ms=60000)
+    fw.handle(ArmCmd(cmd_id=1), 0.1)
+    fw.handle(ReelWind(cmd_id=2, speed_permille=100, max_duration_ms=65535), 0.1)
+    fw.handle(ReelStop(cmd_id=3), 0.3)
+    theta = fw.plant.theta_at(0.3)
+    out = fw.handle(ReelWind(cmd_id=2, speed_permille=100, max_duration_ms=65535), 0.4)
+    assert acks(out) == [Ack(cmd_type=0x13, cmd_id=2, result=Result.OK)]
+    assert fw.state == RobotState.ARMED and not fw.plant.winding
+    assert fw.plant.theta_at(0.5) == theta
+    # a new id does run
+    assert acks(fw.handle(ReelWind(cmd_id=4, speed_permille=100, max_duration_ms=65535), 0.5))[0].result == Result.OK
+    assert fw.plant.winding
+
+
+def test_range_and_unknown(profile):
+    fw = booted(profile)
+    fw.handle(ArmCmd(cmd_id=1), 0.1)
+    assert acks(fw.handle(ReelWind(cmd_id=2, speed_permille=0, max_duration_ms=10), 0.1))[0].result == Result.RANGE
+    assert acks(fw.handle(ReelWind(cmd_id=3, speed_permille=1001, max_duration_ms=10), 0.1))[0].result == Result.RANGE
+    assert acks(fw.handle(StreamConfig(cmd_id=4, rate_hz=0, fields=1), 0.1))[0].result == Result.RANGE
+    out = fw.handle(SetParam(cmd_id=5, param=ParamId.ACCEL_RANGE_G, value=3.0), 0.1)
+    assert acks(out)[0].result == Result.RANGE
+    assert [m.value for _, m in out if isinstance(m, ParamValue)] == [4.0]
+    out = fw.handle(SetParam(cmd_id=6, param=ParamId.ACCEL_RANGE_G, value=8.0), 0.1)
+    assert acks(out)[0].result == Result.OK and [m.value for _, m in out if isinstance(m, ParamValue)] == [8.0]
+    assert acks(fw.handle(GetParam(cmd_id=7, param=99), 0.1))[0].result == Result.UNKNOWN
+
+
+def test_watchdog_stops_reel_and_latches(profile):
+    fw = booted(profile)
+    fw.handle(ArmCmd(cmd_id=1), 0.1)
+    fw.handle(ReelWind(cmd_id=2, speed_permille=200, max_duration_ms=65535), 0.2)
+    out = run(fw, 1.0, dt=0.001, heartbeat=False)
+    (ev,) = {m for _, m in out if isinstance(m, Event)}
+    assert ev.kind == EventKind.WATCHDOG and ev.value == 300
+    assert ev.t_us == fw.stamp(0.5)
+    assert fw.state == RobotState.FAULT and fw.faults == Fault.WATCHDOG and not fw.plant.winding
+    assert fw.plant.theta_at(5.0) == pytest.approx(profile.theta_standing - 0.2 * 0.3)
+    # latched: ARM fails until DISARM, then ARM clears and arms
+    assert acks(fw.handle(ArmCmd(cmd_id=3), 1.1))[0].result == Result.FAULT
+    assert acks(fw.handle(ReelWind(cmd_id=4, speed_permille=200, max_duration_ms=100), 1.1))[0].result == Result.FAULT
+    assert acks(fw.handle(DisarmCmd(cmd_id=5), 1.1))[0].result == Result.OK
+    assert fw.state == RobotState.FAULT
+    assert acks(fw.handle(ArmCmd(cmd_id=6), 1.1))[0].result == Result.OK
+    assert fw.state == RobotState.ARMED and fw.faults == Fault.NONE
+
+
+def test_idle_robot_does_not_latch_watchdog(profile):
+    fw = booted(profile)
+    run(fw, 2.0, dt=0.01, heartbeat=False)
+    assert fw.state == RobotState.IDLE and fw.faults == Fault.NONE
+
+
+def test_reel_timeout(profile):
+    fw = booted(profile, watchdog_ms=60000)
+    fw.handle(ArmCmd(cmd_id=1), 0.1)
+    fw.handle(ReelWind(cmd_id=2, speed_permille=100, max_duration_ms=200), 0.1)
+    out = fw.step(0.5)
+    assert [m.kind for _, m in out if isinstance(m, Event)][0] == EventKind.REEL_TIMEOUT
+    assert fw.state == RobotState.ARMED and not fw.plant.winding
+
+
+def test_hello_version_and_heartbeat_echo(profile):
+    fw = booted(profile, clock=McuClock(offset_s=4294.9, drift_ppm=50.0))
+    out = fw.handle(Hello(proto_version=PROTOCOL_VERSION + 1, nonce=7), 0.1)
+    (reply,) = [m for _, m in out if isinstance(m, HelloReply)]
+    assert reply.proto_version == PROTOCOL_VERSION and reply.boot_id == fw.boot_id
+    assert acks(fw.handle(ArmCmd(cmd_id=1), 0.1))[0].result == Result.VERSION
+    fw.handle(Hello(proto_version=PROTOCOL_VERSION, nonce=8), 0.2)
+    assert acks(fw.handle(ArmCmd(cmd_id=2), 0.2))[0].result == Result.OK
+    (echo,) = [m for _, m in fw.handle(Heartbeat(pc_time_ns=123), 1.0) if isinstance(m, TimeEcho)]
+    assert echo.pc_time_ns == 123
+    expected = round(((1.0) * (1 + 50e-6) + 4294.9) * 1e6) % (1 << 32)
+    assert echo.mcu_rx_us == expected and echo.mcu_rx_us < 1e6    # wrapped past 2^32 us
+    assert echo.mcu_tx_us > echo.mcu_rx_us
+
+
+def test_streams_and_status_counters(profile):
+    fw = booted(profile)
+    out = fw.feed(encode(StreamConfig(cmd_id=1, rate_hz=150, fields=7), 0) + b'\x05\x01\x02\x03\x00', 0.1)
+    assert acks(out)[0].result == Result.OK
+    out = fw.step(1.105)
+    imu = [m for _, m in out if isinstance(m, ImuSample)]
+    assert len(imu) == 150
+    assert all(abs(m.az / 100 - 9.81) < 1.0 for m in imu)
+    status = [m for _, m in out if isinstance(m, Status)]
+    assert 9 <= len(status) <= 11
+    assert status[-1].rx_frames == 1 and status[-1].rx_bad_frames + status[-1].rx_crc_errors == 1
+    assert status[-1].state == RobotState.IDLE and status[-1].last_cmd_id == 1
+
+
+def test_reboot_new_boot_id(profile):
+    fw = booted(profile)
+    old = fw.boot_id
+    fw.handle(ArmCmd(cmd_id=1), 0.1)
+    out = fw.reboot(0.5) + fw.step(0.6)
+    assert fw.boot_id != old and fw.state == RobotState.IDLE
+    assert fw.stamp(0.6) == 100000      # MCU clock restarted at the reboot
+    # the de-dup table was cleared: the same id runs again
+    assert acks(fw.handle(ArmCmd(cmd_id=1), 0.7))[0].result == Result.OK
