@@ -19,5 +19,6 @@ setup(
     maintainer_email='clover-lab@example.org',
     description="Jump detector, live analysis node and offline analyzer for CLOVER IMU recordings.",
     license='Apache-2.0',
-    entry_points={'console_scripts': [], 'clover.commands': []},
+    entry_points={'console_scripts': ['clover_analysis_node = clover_analysis.node:main'],
+                  'clover.commands': ['analyze = clover_analysis.analyze_cli:register']},
 )

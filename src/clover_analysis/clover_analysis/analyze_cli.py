@@ -1,0 +1,66 @@
+"""`clover analyze FILE.mcap`: the jump detector on a recording; table, --json, --plot."""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+
+from .detector import DetectorConfig, RobotFigures, analyze_arrays, session_stats
+from .errors import AnalysisInputError, NoJumpError
+from .recording import load_imu
+
+
+def register(subparsers) -> None:
+    """Add the `analyze` subcommand to the clover dispatcher."""
+    p = subparsers.add_parser('analyze', help='detect jumps in an MCAP recording of the IMU',
+                              description=__doc__)
+    p.add_argument('file', help='MCAP recording (rosbag2 layout)')
+    p.add_argument('--topic', help='sensor_msgs/Imu topic (default: found, preferring */imu/data_raw)')
+    p.add_argument('--json', action='store_true', help='print JSON instead of a table')
+    p.add_argument('--plot', metavar='PNG', help='draw the trace with the detected events')
+    p.add_argument('--params', metavar='FILE', help='robot model YAML (default: the demonstrator)')
+    p.set_defaults(func=run)
+
+
+def analyze_file(path, topic=None, params_file=None, config: DetectorConfig = DetectorConfig()):
+    """(recording, reports, session stats, params) of one MCAP file."""
+    from clover_sim import model
+    rec = load_imu(path, topic)
+    try:
+        params = model.load_params(params_file)
+    except model.ModelError as exc:
+        raise AnalysisInputError(f'robot parameters: {exc}') from None
+    reports = analyze_arrays(rec.stamps_ns, rec.accel, None, RobotFigures.from_params(params),
+                             config)
+    if not reports:
+        raise NoJumpError(f'{path}: no jump found in {rec.topic} ({len(rec.stamps_ns)} samples)')
+    return rec, reports, session_stats(reports, params)
+
+
+def _fmt(v: float, scale: float = 1.0, digits: int = 3) -> str:
+    return '-' if not math.isfinite(v) else f'{v * scale:.{digits}f}'
+
+
+def run(args: argparse.Namespace) -> int:
+    """Handler of `clover analyze`."""
+    rec, reports, stats = analyze_file(args.file, args.topic, args.params)
+    if args.plot:
+        from .plot import plot_trace
+        plot_trace(args.plot, rec.stamps_ns, rec.accel, reports, title=f'{args.file} {rec.topic}')
+    if args.json:
+        print(json.dumps({'topic': rec.topic, 'jumps': [r.to_dict() for r in reports],
+                          'summary': stats.to_dict()}, indent=1))
+        return 0
+    print(f'{args.file}: {rec.topic}, {len(rec.stamps_ns)} samples, {len(reports)} jump(s)')
+    print(f'{"#":>3} {"release s":>12} {"takeoff s":>12} {"landing s":>12} {"flight ms":>10} '
+          f'{"v0 m/s":>7} {"apex m":>7} {"E_K J":>7} {"E_P J":>7} {"eff %":>6}  flags')
+    for r in reports:
+        print(f'{r.index:>3} {_fmt(r.t_release, 1, 4):>12} {_fmt(r.t_takeoff, 1, 4):>12} '
+              f'{_fmt(r.t_landing, 1, 4):>12} {_fmt(r.flight_time, 1e3, 1):>10} '
+              f'{_fmt(r.v0):>7} {_fmt(r.apex):>7} {_fmt(r.E_K, 1, 4):>7} {_fmt(r.E_P, 1, 4):>7} '
+              f'{_fmt(r.efficiency, 100, 1):>6}  {",".join(r.flags)}')
+    print(f'session: {stats.n_jumps} complete, flight {_fmt(stats.flight_time_mean, 1e3, 1)} +- '
+          f'{_fmt(stats.flight_time_std, 1e3, 1)} ms, v0 {_fmt(stats.v0_mean)} +- '
+          f'{_fmt(stats.v0_std)} m/s, efficiency {_fmt(stats.efficiency_mean, 100, 1)} +- '
+          f'{_fmt(stats.efficiency_std, 100, 1)} %, mu_c fit {_fmt(stats.mu_c_fit, 1e3, 3)} mN m')
+    return 0

@@ -1,0 +1,89 @@
+"""ROS node `clover_analysis` (namespace `clover`): the streaming detector on imu/data_raw.
+
+Thin shell over detector.StreamingDetector: each event goes out on jump/events as it becomes
+certain, each finished jump on jump/report, jump/efficiency and an updated jump/session.
+"""
+from __future__ import annotations
+
+import signal
+import sys
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import Imu, TimeReference
+from std_msgs.msg import Float64
+
+from clover_msgs_py.contract import names, qos
+from clover_msgs_py.contract.convert import event_message, ns_from_time, report_status
+from clover_msgs_py.errors import CloverError
+
+from .detector import DetectorConfig, RobotFigures, StreamingDetector, session_stats
+
+THRESHOLDS = ('freefall_g', 'min_flight', 'max_flight', 'push_g', 'min_push', 'takeoff_level_g',
+              'landing_level_g', 'landing_step_g', 'release_level_g', 'accel_range_g',
+              'lowpass_hz', 'settle')
+
+
+class AnalysisNode(Node):
+    """Subscribes imu/data_raw (SENSOR_SUB), publishes events, reports and session statistics."""
+
+    def __init__(self) -> None:
+        super().__init__(names.ANALYSIS_NODE, namespace=names.NAMESPACE)
+        params_file = self.declare_parameter('params_file', '').value
+        defaults = DetectorConfig()
+        values = {k: float(self.declare_parameter(k, float(getattr(defaults, k))).value)
+                  for k in THRESHOLDS}
+        self.config = DetectorConfig(**values)
+        from clover_sim import model
+        self.params = model.load_params(params_file or None)
+        self.detector = StreamingDetector(RobotFigures.from_params(self.params), self.config)
+        self.pub_events = self.create_publisher(TimeReference, names.JUMP_EVENTS, qos.EVENTS)
+        self.pub_report = self.create_publisher(DiagnosticStatus, names.JUMP_REPORT, qos.EVENTS)
+        self.pub_eff = self.create_publisher(Float64, names.JUMP_EFFICIENCY, qos.EVENTS)
+        self.pub_session = self.create_publisher(DiagnosticStatus, names.JUMP_SESSION, qos.EVENTS)
+        self.create_subscription(Imu, names.IMU_DATA_RAW, self._on_imu, qos.SENSOR_SUB)
+        self.get_logger().info(f'analysing {self.resolve_topic_name(names.IMU_DATA_RAW)}')
+
+    def _on_imu(self, msg: Imu) -> None:
+        a = msg.linear_acceleration
+        self._publish(self.detector.feed(ns_from_time(msg.header.stamp), (a.x, a.y, a.z)),
+                      msg.header.frame_id)
+
+    def _publish(self, events, frame_id: str) -> None:
+        now = self.get_clock().now().nanoseconds
+        for ev in events:
+            self.pub_events.publish(event_message(ev.kind, ev.time_ns, now, frame_id))
+            if ev.report is None:
+                continue
+            self.pub_report.publish(report_status(ev.report, f'{names.ANALYSIS_NODE}: jump'))
+            if ev.report.complete:
+                self.pub_eff.publish(Float64(data=float(ev.report.efficiency)))
+            stats = session_stats(self.detector.reports, self.params)
+            self.pub_session.publish(report_status(stats, f'{names.ANALYSIS_NODE}: session'))
+            self.get_logger().info(report_status(ev.report, '').message)
+
+
+def main(args=None) -> int:
+    """Entry point `clover_analysis_node`; honours --ros-args, exits cleanly on SIGINT/SIGTERM."""
+    rclpy.init(args=args if args is not None else sys.argv)
+    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+    try:
+        node = AnalysisNode()
+    except CloverError as exc:
+        print(f'clover_analysis_node: {exc}', file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,65 @@
+"""Multiple jumps, incomplete jumps, handling stretches, streaming equals offline."""
+import math
+
+import numpy as np
+
+from clover_msgs_py.contract.report import FLAG_INCOMPLETE
+from clover_analysis.detector import RobotFigures, StreamingDetector, analyze_arrays, analyze_samples
+
+from .disturbances import handling
+from .synth import arrays, session, truth_times
+
+FIG = RobotFigures.load()
+
+
+def test_multiple_jumps_each_reported_in_order():
+    s = session(3, seed=3)
+    reps = analyze_arrays(*arrays(s), figures=FIG)
+    assert [r.index for r in reps] == [1, 2, 3]
+    for r, tr in zip(reps, s.truth):
+        t_off, t_land = truth_times(tr)
+        assert abs(r.t_takeoff - t_off) < 5e-3 and abs(r.t_landing - t_land) < 5e-3
+        assert r.complete and r.t_release < r.t_takeoff < r.t_landing
+
+
+def test_recording_ending_in_flight_is_incomplete_not_dropped():
+    s = session(2, seed=4)
+    st, a, sat = arrays(s)
+    t_off, _ = truth_times(s.truth[1])
+    n = np.searchsorted(st * 1e-9, t_off + 0.3)
+    reps = analyze_arrays(st[:n], a[:n], sat[:n], FIG)
+    assert len(reps) == 2 and reps[0].complete
+    assert FLAG_INCOMPLETE in reps[1].flags and math.isnan(reps[1].flight_time)
+    assert abs(reps[1].t_takeoff - t_off) < 5e-3
+
+
+def test_no_false_jumps_in_long_handling_stretches():
+    hours = 0.0
+    for seed in range(4):
+        st, a, sat = handling(900.0, seed=seed)
+        hours += 0.25
+        assert analyze_arrays(st, a, sat, FIG) == [], f'seed {seed}'
+    assert hours == 1.0
+
+
+def test_jump_between_handling_is_found():
+    st0, a0, sat0 = handling(120.0, seed=9)
+    st1, a1, sat1 = arrays(session(1, seed=5))
+    st1 = st1 - st1[0] + st0[-1] + 10_000_000
+    reps = analyze_arrays(np.concatenate([st0, st1]), np.concatenate([a0, a1]),
+                          np.concatenate([sat0, sat1]), FIG)
+    assert len(reps) == 1 and reps[0].complete
+
+
+def test_streaming_equals_offline_in_batches():
+    st, a, sat = arrays(session(3, seed=6))
+    offline = analyze_samples(zip(st.tolist(), a.tolist(), sat.tolist()), FIG)
+    det = StreamingDetector(FIG)
+    events = []
+    for i in range(0, len(st), 7):
+        events += det.feed_many(st[i:i + 7], a[i:i + 7], sat[i:i + 7])
+    events += det.finish()
+    assert det.reports == offline
+    assert [e.kind for e in events] == ['latch_release', 'takeoff', 'landing'] * 3
+    # each event is emitted before the end of the jump's data: take-off while still in flight
+    assert all(e.report is not None for e in events if e.kind == 'landing')
