@@ -1,0 +1,197 @@
+"""Operator commands: `clover ping | status | arm | disarm | wind | stop | estop | redock | echo | topics`.
+
+Each is a short rclpy client of the driver's std_srvs services (docs/interfaces.md). Exit
+status: 0 done, 1 the robot or the link said no, 2 bad input. `clover jump` is in jump_cli.py.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_srvs.srv import SetBool, Trigger
+
+from clover_msgs_py.contract import names, qos
+from clover_msgs_py.contract.convert import jump_report_from_status
+from clover_msgs_py.errors import InputError
+
+from .message_text import message_to_dict
+from .ros_client import OperatorClient, wait_for
+
+ERROR_LEVEL = 2    # diagnostic_msgs/DiagnosticStatus.ERROR (a bytes constant in rclpy)
+
+TRIGGERS = {
+    'ping': (names.SRV_PING, 'HELLO round trip to the robot (firmware, protocol, round-trip time)'),
+    'arm': (names.SRV_ARM, 'arm the robot (IDLE -> ARMED)'),
+    'disarm': (names.SRV_DISARM, 'disarm (stops the reel; clears latched faults for the next arm)'),
+    'stop': (names.SRV_STOP, 'stop the reel'),
+    'estop': (names.SRV_ESTOP, 'emergency stop: reel off, fault latched'),
+    'redock': (names.SRV_SIM_REDOCK, 'virtual robot only: the manual re-dock (LANDED -> IDLE)'),
+}
+
+
+def register(subparsers) -> None:
+    """Add the operator commands to the `clover` parser."""
+    for word, (srv, text) in TRIGGERS.items():
+        p = subparsers.add_parser(word, help=text, description=text)
+        _common(p)
+        p.set_defaults(func=_trigger, service=srv)
+    p = subparsers.add_parser('wind', help='wind the reel (arm first)', description=(
+        'Wind the reel until the latch releases. --speed and --max-duration set the driver '
+        'parameters wind_speed / wind_max_duration for this and later winds.'))
+    _common(p)
+    p.add_argument('--speed', type=float, help='fraction of full reel speed, (0, 1]')
+    p.add_argument('--max-duration', type=float, metavar='S', help='reel stops after S seconds')
+    p.set_defaults(func=_wind)
+    p = subparsers.add_parser('stream', help='turn the IMU stream on or off')
+    _common(p)
+    p.add_argument('state', choices=('on', 'off'))
+    p.set_defaults(func=_stream)
+    p = subparsers.add_parser('status', help='link, rate, battery, faults and the last jump')
+    _common(p)
+    p.add_argument('--timeout', type=float, default=5.0, help='wait this long for /diagnostics')
+    p.set_defaults(func=_status)
+    p = subparsers.add_parser('echo', help='print messages of a topic')
+    _common(p)
+    p.add_argument('topic', help='absolute, or relative to the namespace (e.g. imu/data_raw)')
+    p.add_argument('--once', action='store_true', help='print one message and exit')
+    p.add_argument('--count', type=int, help='exit after this many messages')
+    p.add_argument('--timeout', type=float, default=10.0, help='give up after S s without a message')
+    p.set_defaults(func=_echo)
+    p = subparsers.add_parser('topics', help='list topics and their types')
+    _common(p)
+    p.set_defaults(func=_topics)
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument('--namespace', default=names.NAMESPACE, help='the stack namespace (default clover)')
+    p.add_argument('--json', action='store_true', help='machine-readable output')
+
+
+def _print_result(args, ok: bool, message: str, **extra) -> int:
+    if args.json:
+        print(json.dumps({'success': ok, 'message': message, **extra}))
+    else:
+        print(message, file=sys.stdout if ok else sys.stderr)
+    return 0 if ok else 1
+
+
+def _trigger(args) -> int:
+    with OperatorClient(args.namespace) as client:
+        r = client.call(Trigger, args.service, timeout=10.0)
+    return _print_result(args, r.success, r.message)
+
+
+def _wind(args) -> int:
+    updates = {}
+    if args.speed is not None:
+        if not (0 < args.speed <= 1) or math.isnan(args.speed):
+            raise InputError(f'--speed {args.speed} is not in (0, 1]')
+        updates['wind_speed'] = float(args.speed)
+    if args.max_duration is not None:
+        if not (0.001 <= args.max_duration <= 65.535):
+            raise InputError(f'--max-duration {args.max_duration} is not in 0.001..65.535 s')
+        updates['wind_max_duration'] = float(args.max_duration)
+    with OperatorClient(args.namespace) as client:
+        if updates:
+            client.set_parameters(names.DRIVER_NODE, updates)
+        r = client.call(Trigger, names.SRV_WIND, timeout=10.0)
+    return _print_result(args, r.success, r.message)
+
+
+def _stream(args) -> int:
+    with OperatorClient(args.namespace) as client:
+        r = client.call(SetBool, names.SRV_STREAM, SetBool.Request(data=args.state == 'on'), timeout=10.0)
+    return _print_result(args, r.success, r.message)
+
+
+def _status(args) -> int:
+    with OperatorClient(args.namespace) as client:
+        diags = client.collect(DiagnosticArray, names.DIAGNOSTICS, qos.DIAGNOSTICS)
+        reports = client.collect(DiagnosticStatus, names.JUMP_REPORT, qos.EVENTS)
+
+        def driver_status():
+            for arr in reversed(diags):
+                for st in arr.status:
+                    if st.name.endswith('/driver'):
+                        return st
+            return None
+        st = wait_for(driver_status, args.timeout)
+        time.sleep(0.2)   # transient-local reports arrive with discovery
+    if st is None:
+        return _print_result(args, False, 'no driver diagnostics (is `clover up` running in this ROS domain?)')
+    values = {kv.key: kv.value for kv in st.values}
+    last = jump_report_from_status(reports[-1]).to_dict() if reports else None
+    if args.json:
+        print(json.dumps({'level': st.level[0], 'message': st.message, 'values': values, 'last_jump': last}))
+        return 0 if st.level[0] < ERROR_LEVEL else 1
+    line = [f'link       {values.get("link", "?")} ({st.message})',
+            f'imu        {values.get("imu_rate_hz", "?")} Hz, {values.get("crc_errors", "?")} CRC errors, '
+            f'{values.get("lost_frames", "?")} lost frames, {values.get("reconnects", "?")} reconnects',
+            f'robot      {values.get("robot_state", "?")}, reel {values.get("reel", "?")}, '
+            f'faults {values.get("faults", "?")}, battery {values.get("battery_v", "?")} V',
+            f'firmware   {values.get("firmware", "?")} (protocol {values.get("protocol", "?")})',
+            f'clock      offset {values.get("clock_offset_s", "?")} s, drift {values.get("clock_drift_ppm", "?")} ppm']
+    if last:
+        line.append(f'last jump  #{last["index"]}: flight {_ms(last["flight_time"])}, v0 {_num(last["v0"], "m/s")}, '
+                    f'efficiency {_pct(last["efficiency"])}')
+    else:
+        line.append('last jump  none yet')
+    print('\n'.join(line))
+    return 0 if st.level[0] < ERROR_LEVEL else 1
+
+
+def _ms(x):
+    return 'n/a' if x is None else f'{x * 1e3:.1f} ms'
+
+
+def _num(x, unit):
+    return 'n/a' if x is None else f'{x:.3f} {unit}'
+
+
+def _pct(x):
+    return 'n/a' if x is None else f'{x * 100:.1f} %'
+
+
+def _echo(args) -> int:
+    from clover_msgs_py.bag import message_class   # the type's Python class by name
+    limit = 1 if args.once else args.count
+    if limit is not None and limit < 1:
+        raise InputError('--count must be at least 1')
+    with OperatorClient(args.namespace) as client:
+        topic, type_name = client.resolve_topic(args.topic)
+        cls = message_class(type_name)
+        best_effort = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
+        got = client.collect(cls, topic, best_effort)
+        printed = 0
+        last = time.monotonic()
+        while limit is None or printed < limit:
+            if printed < len(got):
+                msg = got[printed]
+                printed += 1
+                last = time.monotonic()
+                if args.json:
+                    print(json.dumps(message_to_dict(msg)), flush=True)
+                else:
+                    print(json.dumps(message_to_dict(msg), indent=2) + '\n---', flush=True)
+            elif time.monotonic() - last > args.timeout:
+                print(f'no message on {topic} for {args.timeout:g} s', file=sys.stderr)
+                return 1
+            else:
+                time.sleep(0.01)
+    return 0
+
+
+def _topics(args) -> int:
+    with OperatorClient(args.namespace) as client:
+        types = client.topic_types()
+    if args.json:
+        print(json.dumps(types))
+    else:
+        for name in sorted(types):
+            print(f'{name}  [{", ".join(types[name])}]')
+    return 0

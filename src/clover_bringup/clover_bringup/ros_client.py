@@ -1,0 +1,154 @@
+"""A short-lived rclpy client for operator commands: services, parameters and topic waits.
+
+Each `clover` operator command opens one OperatorClient, does its job and closes it. It spins
+its node on a background thread so that waits are plain polling with deadlines.
+"""
+from __future__ import annotations
+
+import threading
+import time
+from typing import Callable
+
+import rclpy
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+
+from clover_msgs_py.contract import names
+from clover_msgs_py.errors import InputError, OperationError
+
+
+class ServiceUnavailable(OperationError):
+    """The service did not appear (is `clover up` running, in this ROS domain?)."""
+
+
+class ServiceTimeout(OperationError):
+    """The service was found but did not answer in time."""
+
+
+class UnknownTopic(InputError):
+    """No publisher offers that topic."""
+
+
+class OperatorClient:
+    """One rclpy node in its own context, spun in the background; use as a context manager."""
+
+    def __init__(self, namespace: str = names.NAMESPACE, name: str = 'clover_cli') -> None:
+        self.namespace = namespace
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = Node(f'{name}_{threading.get_native_id()}', namespace=namespace, context=self.context)
+        self._executor = SingleThreadedExecutor(context=self.context)
+        self._executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while self.context.ok():
+            try:
+                self._executor.spin_once(timeout_sec=0.05)
+            except Exception:   # noqa: BLE001 - the context went away under the spinner
+                if not self.context.ok():
+                    return
+                raise
+
+    def close(self) -> None:
+        self.context.try_shutdown()
+        self._thread.join(timeout=2)
+        try:
+            self.node.destroy_node()
+        except Exception:   # noqa: BLE001 - already gone with its context
+            pass
+
+    def __enter__(self) -> 'OperatorClient':
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # ---- services and parameters --------------------------------------------------------
+
+    def call(self, srv_type, name: str, request=None, timeout: float = 5.0, wait: float = 5.0):
+        """Call service `name` (relative to the namespace); raise ServiceUnavailable / ServiceTimeout."""
+        client = self.node.create_client(srv_type, name)
+        try:
+            if not client.wait_for_service(timeout_sec=wait):
+                raise ServiceUnavailable(f'service {names.qualified(name, self.namespace)} not available '
+                                         '(is `clover up` running in this ROS domain?)')
+            future = client.call_async(request if request is not None else srv_type.Request())
+            deadline = time.monotonic() + timeout
+            while not future.done():
+                if time.monotonic() > deadline:
+                    raise ServiceTimeout(f'service {names.qualified(name, self.namespace)} did not answer '
+                                         f'within {timeout:g} s')
+                time.sleep(0.005)
+            return future.result()
+        finally:
+            self.node.destroy_client(client)
+
+    def set_parameters(self, node_name: str, values: dict[str, float | int | str | bool]) -> None:
+        """Set parameters of `node_name` (in the namespace); raise OperationError if refused."""
+        request = SetParameters.Request(parameters=[Parameter(name=k, value=_param_value(v))
+                                                    for k, v in values.items()])
+        response = self.call(SetParameters, f'{node_name}/set_parameters', request)
+        for key, result in zip(values, response.results):
+            if not result.successful:
+                raise OperationError(f'{node_name} refused {key}={values[key]!r}: {result.reason}')
+
+    # ---- topics -------------------------------------------------------------------------
+
+    def collect(self, msg_type, topic: str, qos, callback: Callable | None = None) -> list:
+        """Subscribe; the returned list receives every message (callback, if given, too)."""
+        got: list = []
+
+        def on_msg(msg) -> None:
+            got.append(msg)
+            if callback is not None:
+                callback(msg)
+        self.node.create_subscription(msg_type, topic, on_msg, qos)
+        return got
+
+    def topic_types(self, wait: float = 2.5) -> dict[str, list[str]]:
+        """{absolute topic name: [type names]} after letting discovery run for `wait` s."""
+        time.sleep(wait)
+        return dict(self.node.get_topic_names_and_types())
+
+    def resolve_topic(self, topic: str, wait: float = 2.0) -> tuple[str, str]:
+        """(absolute name, type) of `topic` (absolute, or relative to the namespace)."""
+        full = names.qualified(topic, self.namespace)
+        deadline = time.monotonic() + wait
+        while True:
+            types = dict(self.node.get_topic_names_and_types())
+            if full in types and types[full]:
+                return full, types[full][0]
+            if time.monotonic() > deadline:
+                raise UnknownTopic(f'no topic {full} (see `clover topics`)')
+            time.sleep(0.1)
+
+
+def _param_value(value) -> ParameterValue:
+    if isinstance(value, bool):
+        return ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=value)
+    if isinstance(value, int):
+        return ParameterValue(type=ParameterType.PARAMETER_INTEGER, integer_value=value)
+    if isinstance(value, float):
+        return ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value)
+    return ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=str(value))
+
+
+def wait_for(pred: Callable[[], object], timeout: float, step: float = 0.02,
+             progress: Callable[[float], None] | None = None):
+    """Poll `pred` until it returns something truthy (returned) or `timeout` passes (None)."""
+    t0 = time.monotonic()
+    while True:
+        value = pred()
+        if value:
+            return value
+        elapsed = time.monotonic() - t0
+        if elapsed > timeout:
+            return None
+        if progress is not None:
+            progress(elapsed)
+        time.sleep(step)

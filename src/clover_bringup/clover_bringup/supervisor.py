@@ -1,0 +1,109 @@
+"""A small process supervisor for `clover up`: start children in order, prefix their logs,
+stop them all (reverse order, SIGINT then SIGKILL) on Ctrl-C, SIGTERM or when one dies.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Callable, TextIO
+
+from clover_msgs_py.errors import OperationError
+
+STOP_GRACE = 6.0     # s a child gets to exit after SIGINT before SIGKILL
+
+
+@dataclass
+class Child:
+    """One supervised process."""
+    name: str
+    argv: list[str]
+    proc: subprocess.Popen | None = None
+    lines: list[str] = field(default_factory=list)   # the last lines it printed (for errors)
+
+
+class Supervisor:
+    """Starts children, forwards their output as `[name] line`, shuts the tree down cleanly."""
+
+    def __init__(self, out: TextIO = sys.stdout, env: dict[str, str] | None = None) -> None:
+        self.children: list[Child] = []
+        self._out = out
+        self._env = env
+        self._out_lock = threading.Lock()
+        self._stopping = threading.Event()
+
+    def say(self, text: str) -> None:
+        with self._out_lock:
+            self._out.write(f'[up] {text}\n')
+            self._out.flush()
+
+    def start(self, name: str, argv: list[str], ready: Callable[[Child], bool] | None = None,
+              timeout: float = 20.0) -> Child:
+        """Start a child; with `ready`, wait until ready(child) (or fail after `timeout`)."""
+        child = Child(name, argv)
+        child.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                      stdin=subprocess.DEVNULL, env=self._env, text=True, bufsize=1,
+                                      start_new_session=True)   # Ctrl-C reaches us, we forward it
+        self.children.append(child)
+        threading.Thread(target=self._pump, args=(child,), daemon=True).start()
+        if ready is not None:
+            deadline = time.monotonic() + timeout
+            while not ready(child):
+                if child.proc.poll() is not None:
+                    raise ChildFailed(f'{name} exited with status {child.proc.returncode} while starting: '
+                                      + ' | '.join(child.lines[-3:]))
+                if time.monotonic() > deadline:
+                    raise ChildFailed(f'{name} not ready within {timeout:g} s')
+                time.sleep(0.05)
+        return child
+
+    def _pump(self, child: Child) -> None:
+        for line in child.proc.stdout:
+            line = line.rstrip('\n')
+            child.lines = (child.lines + [line])[-20:]
+            with self._out_lock:
+                self._out.write(f'[{child.name}] {line}\n')
+                self._out.flush()
+
+    def wait(self) -> int:
+        """Block until a stop is asked for (0) or a child dies on its own (1)."""
+        while not self._stopping.is_set():
+            for child in self.children:
+                code = child.proc.poll()
+                if code is not None:
+                    self.say(f'{child.name} exited with status {code}: stopping the stack')
+                    return 1
+            self._stopping.wait(0.1)
+        return 0
+
+    def request_stop(self, *_args) -> None:
+        """Signal-handler friendly: ask wait() to return."""
+        self._stopping.set()
+
+    def stop_all(self, order: list[str] | None = None) -> None:
+        """SIGINT each child (in `order`, else reverse start order), SIGKILL after STOP_GRACE."""
+        by_name = {c.name: c for c in self.children}
+        names = order or [c.name for c in reversed(self.children)]
+        for name in names:
+            child = by_name.get(name)
+            if child is None or child.proc.poll() is not None:
+                continue
+            try:
+                os.killpg(child.proc.pid, signal.SIGINT)
+            except ProcessLookupError:
+                continue
+            try:
+                child.proc.wait(STOP_GRACE)
+            except subprocess.TimeoutExpired:
+                self.say(f'{name} did not stop in {STOP_GRACE:g} s: killing it')
+                os.killpg(child.proc.pid, signal.SIGKILL)
+                child.proc.wait()
+            self.say(f'{name} stopped (status {child.proc.returncode})')
+
+
+class ChildFailed(OperationError):
+    """A child process exited or never became ready while the stack was starting."""

@@ -1,0 +1,87 @@
+"""`clover up`: bring up the stack (virtual robot or real port, driver, analysis, recorder).
+
+Children run as separate processes in one tree, each a plain node started the same way a user
+could start it alone (`python -m clover_driver.node --ros-args ...`). Ctrl-C or SIGTERM stops
+them in a safe order: the driver first (it stops the reel), the recorder last.
+"""
+from __future__ import annotations
+
+import signal
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from clover_msgs_py.errors import InputError
+
+from .config import config_path
+from .supervisor import Supervisor
+
+STOP_ORDER = ['driver', 'analysis', 'sim', 'record']
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser('up', help='bring up virtual robot or real port + driver + analysis',
+                              description=__doc__)
+    target = p.add_mutually_exclusive_group(required=True)
+    target.add_argument('--sim', action='store_true', help='run the virtual robot on a pty')
+    target.add_argument('--port', help='the robot serial port or pyserial URL (e.g. /dev/rfcomm0)')
+    p.add_argument('--params', metavar='FILE',
+                   help='ROS parameters file for all nodes (default: config/sim.yaml or demonstrator.yaml)')
+    p.add_argument('--record', metavar='DIR', help='record every topic to DIR/clover-<time>.mcap')
+    p.add_argument('--run-dir', metavar='DIR', default=None,
+                   help='where the sim pty link lives (default: a temporary directory)')
+    p.set_defaults(func=run)
+
+
+@dataclass(frozen=True)
+class ChildSpec:
+    """One child of the stack: its name, command line, and a path whose existence means ready."""
+    name: str
+    argv: list[str]
+    ready_path: Path | None = None
+
+
+def build_commands(args, run_dir: Path) -> list[ChildSpec]:
+    """The children, in start order."""
+    params = Path(args.params) if args.params else config_path('sim.yaml' if args.sim else 'demonstrator.yaml')
+    if not params.is_file():
+        raise InputError(f'parameters file {params} not found')
+    py = sys.executable
+    ros = ['--ros-args', '--params-file', str(params)]
+    commands = []
+    if args.sim:
+        link = run_dir / 'clover-pty'
+        commands.append(ChildSpec('sim', [py, '-m', 'clover_sim.node', *ros, '-p', f'link:={link}'], link))
+        port = str(link)
+    else:
+        port = args.port
+    commands.append(ChildSpec('driver', [py, '-m', 'clover_driver.node', *ros, '-p', f'port:={port}']))
+    commands.append(ChildSpec('analysis', [py, '-m', 'clover_analysis.node', *ros]))
+    if args.record:
+        out = Path(args.record)
+        out.mkdir(parents=True, exist_ok=True)
+        path = out / time.strftime('clover-%Y%m%d-%H%M%S.mcap')
+        commands.append(ChildSpec('record', [py, '-m', 'clover_bringup.cli', 'record', str(path)]))
+    return commands
+
+
+def run(args) -> int:
+    with tempfile.TemporaryDirectory(prefix='clover-up-') as tmp:
+        run_dir = Path(args.run_dir) if args.run_dir else Path(tmp)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        commands = build_commands(args, run_dir)
+        sup = Supervisor()
+        previous = {s: signal.signal(s, sup.request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            for spec in commands:
+                ready = (lambda child, p=spec.ready_path: p.exists()) if spec.ready_path else None
+                sup.start(spec.name, spec.argv, ready=ready)
+            sup.say('ready: ' + ', '.join(spec.name for spec in commands) + ' (Ctrl-C stops)')
+            status = sup.wait()
+        finally:
+            sup.stop_all(STOP_ORDER)
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+    return status

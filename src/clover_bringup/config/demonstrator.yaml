@@ -1,0 +1,24 @@
+# clover up --port PORT: the laboratory demonstrator over Bluetooth SPP (docs/interfaces.md).
+# One file for every node of the stack; each node reads its own block.
+/clover/clover_driver:
+  ros__parameters:
+    port: /dev/rfcomm0          # replaced by `clover up --port`
+    baud: 115200
+    imu_rate: 150               # Hz (BNO055 fusion mode; accelerometer fixed at +-4 g)
+    frame_id: imu_link
+    linear_acceleration_stddev: 0.08   # m/s^2
+    angular_velocity_stddev: 0.003     # rad/s
+    orientation_stddev: 0.02           # rad
+    magnetic_field_stddev: 1.0e-6      # T
+    heartbeat_rate: 10.0        # Hz: the firmware watchdog trips after 300 ms
+    link_timeout: 0.5           # s of silence = link lost
+    command_timeout: 1.0
+    retransmit_interval: 0.15   # s; above the SPP round trip (25-40 ms each way)
+    reconnect_min: 0.5
+    reconnect_max: 5.0
+    wind_speed: 0.5             # fraction of full reel speed
+    wind_max_duration: 20.0     # s
+    clock_asymmetry: 0.0        # s: known (down - up) minimum delay difference of the link
+/clover/clover_analysis:
+  ros__parameters:
+    params_file: ''             # robot model YAML; '' = the paper's demonstrator values

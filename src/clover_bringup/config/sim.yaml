@@ -1,0 +1,24 @@
+# clover up --sim: the virtual robot on a pseudo-terminal, with the same driver and analysis.
+/clover/clover_sim:
+  ros__parameters:
+    rate: 150.0                 # Hz IMU rate the firmware defaults to
+    accel_range: 4.0            # g
+    noise: 0.08                 # m/s^2 accelerometer noise
+    gyro_noise: 0.003           # rad/s
+    clock_offset: 3.0           # s: the MCU clock is not the PC's
+    clock_drift_ppm: 40.0       # a typical crystal
+    latency: 0.0                # s of extra link latency (SPP: 0.025-0.040)
+    seed: 1
+/clover/clover_driver:
+  ros__parameters:
+    port: ''                    # set by `clover up --sim` to the sim's pty link
+    imu_rate: 150
+    frame_id: imu_link
+    linear_acceleration_stddev: 0.08
+    angular_velocity_stddev: 0.003
+    orientation_stddev: 0.02
+    wind_speed: 1.0             # the virtual reel: full speed winds in ~1.4 s
+    wind_max_duration: 20.0
+/clover/clover_analysis:
+  ros__parameters:
+    params_file: ''
