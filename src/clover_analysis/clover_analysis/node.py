@@ -5,7 +5,6 @@ certain, each finished jump on jump/report, jump/efficiency and an updated jump/
 """
 from __future__ import annotations
 
-import signal
 import sys
 
 import rclpy
@@ -67,8 +66,8 @@ class AnalysisNode(Node):
 
 def main(args=None) -> int:
     """Entry point `clover_analysis_node`; honours --ros-args, exits cleanly on SIGINT/SIGTERM."""
+    # rclpy's default signal handlers (SIGINT and SIGTERM) shut the context down: spin returns
     rclpy.init(args=args if args is not None else sys.argv)
-    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
     try:
         node = AnalysisNode()
     except CloverError as exc:

@@ -1,0 +1,94 @@
+"""`clover analyze` as a subprocess on MCAP files written with BagWriter from synthesized samples."""
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from .synth import arrays, session, truth_times, write_mcap
+
+
+def _clover(*args):
+    exe = os.path.join(os.path.dirname(sys.executable), 'clover')
+    return subprocess.run([exe, 'analyze', *map(str, args)], capture_output=True, text=True,
+                          timeout=120)
+
+
+@pytest.fixture(scope='module')
+def recording(tmp_path_factory):
+    s = session(2, seed=11)
+    st, a, _ = arrays(s)
+    path = tmp_path_factory.mktemp('rec') / 'two_jumps.mcap'
+    write_mcap(path, st, a)
+    return path, s, st, a
+
+
+def test_table(recording):
+    path, s, _, _ = recording
+    r = _clover(path)
+    assert r.returncode == 0, r.stderr
+    assert '/clover/imu/data_raw' in r.stdout and '2 jump(s)' in r.stdout
+    assert 'session: 2 complete' in r.stdout
+
+
+def test_json_times_in_header_stamp_seconds(recording):
+    path, s, _, _ = recording
+    r = _clover(path, '--json')
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert len(doc['jumps']) == 2 and doc['summary']['n_jumps'] == 2
+    keys = {'t_release', 't_takeoff', 't_landing', 'flight_time', 'v0', 'apex', 'E_K', 'E_P',
+            'efficiency', 'flags', 'confidence', 'index'}
+    for j, tr in zip(doc['jumps'], s.truth):
+        assert keys <= set(j)
+        t_off, t_land = truth_times(tr)
+        assert abs(j['t_takeoff'] - t_off) < 5e-3 and abs(j['t_landing'] - t_land) < 5e-3
+        assert abs(j['efficiency'] - tr.efficiency) < 0.015
+
+
+def test_plot_and_topic_option(recording, tmp_path):
+    path, *_ = recording
+    png = tmp_path / 'trace.png'
+    r = _clover(path, '--plot', png, '--topic', '/clover/imu/data_raw')
+    assert r.returncode == 0, r.stderr
+    assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
+
+
+def _one_line_failure(r):
+    assert r.returncode != 0
+    assert 'Traceback' not in r.stderr + r.stdout
+    assert len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_unreadable_file(tmp_path):
+    bad = tmp_path / 'bad.mcap'
+    bad.write_text('not an mcap file at all')
+    _one_line_failure(_clover(bad))
+    _one_line_failure(_clover(tmp_path / 'missing.mcap'))
+
+
+def test_truncated_file(recording, tmp_path):
+    path, *_ = recording
+    cut = tmp_path / 'cut.mcap'
+    cut.write_bytes(path.read_bytes()[:3000])
+    _one_line_failure(_clover(cut))
+
+
+def test_no_imu_topic_and_wrong_topic(recording, tmp_path):
+    st, a, _ = arrays(session(1, seed=12))
+    p = tmp_path / 'noimu.mcap'
+    write_mcap(p, st, a, topic=None)
+    _one_line_failure(_clover(p))
+    path, *_ = recording
+    _one_line_failure(_clover(path, '--topic', '/nope'))
+
+
+def test_no_jump(tmp_path):
+    from .disturbances import handling
+    st, a, _ = handling(20.0, seed=1)
+    p = tmp_path / 'idle.mcap'
+    write_mcap(p, st, a)
+    r = _clover(p)
+    _one_line_failure(r)
+    assert 'no jump' in r.stderr

@@ -1,0 +1,74 @@
+"""The live node as a subprocess: a synthesized jump published on clover/imu/data_raw gives the
+same jump/report as the offline detector on the same samples."""
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.node import Node
+from sensor_msgs.msg import Imu, TimeReference
+from std_msgs.msg import Float64
+
+from clover_msgs_py.contract import names, qos
+from clover_msgs_py.contract.convert import jump_report_from_status, time_from_ns
+from clover_analysis.detector import RobotFigures, analyze_samples
+
+from .synth import arrays, session
+
+
+def _node_cmd():
+    exe = shutil.which('clover_analysis_node', path=os.path.dirname(sys.executable))
+    return [exe] if exe else [sys.executable, '-m', 'clover_analysis.node']
+
+
+def test_node_report_equals_offline_detector():
+    st, a, sat = arrays(session(1, seed=7))
+    offline = analyze_samples(zip(st.tolist(), a.tolist(), sat.tolist()), RobotFigures.load())
+    assert len(offline) == 1
+    proc = subprocess.Popen(_node_cmd() + ['--ros-args', '-p', 'settle:=0.25'],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    rclpy.init()
+    node = Node('analysis_test_peer', namespace=names.NAMESPACE)
+    got = {'report': [], 'events': [], 'eff': [], 'session': []}
+    node.create_subscription(DiagnosticStatus, names.JUMP_REPORT, got['report'].append, qos.EVENTS)
+    node.create_subscription(TimeReference, names.JUMP_EVENTS, got['events'].append, qos.EVENTS)
+    node.create_subscription(Float64, names.JUMP_EFFICIENCY, got['eff'].append, qos.EVENTS)
+    node.create_subscription(DiagnosticStatus, names.JUMP_SESSION, got['session'].append, qos.EVENTS)
+    pub = node.create_publisher(Imu, names.IMU_DATA_RAW, qos.SENSOR_PUB)
+    try:
+        deadline = time.monotonic() + 20
+        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        assert pub.get_subscription_count() > 0, 'node did not subscribe'
+        for i, (s, xyz) in enumerate(zip(st.tolist(), a.tolist())):
+            m = Imu()
+            m.header.stamp = time_from_ns(s)
+            m.header.frame_id = 'imu_link'
+            m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z = xyz
+            pub.publish(m)
+            time.sleep(0.003)     # ~2x real time: the best-effort SENSOR_SUB queue keeps up
+            if i % 20 == 0:
+                rclpy.spin_once(node, timeout_sec=0)
+        deadline = time.monotonic() + 20
+        while not (got['report'] and got['session']) and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        assert got['report'], 'no jump/report'
+        live = jump_report_from_status(got['report'][0])
+        # the node only sees accel (no saturation bit on sensor_msgs/Imu): flags from the clip
+        expect = analyze_samples(zip(st.tolist(), a.tolist(), [False] * len(st)), RobotFigures.load())
+        assert live == expect[0]
+        assert live.flight_time == pytest.approx(offline[0].flight_time, abs=1e-9)
+        assert got['eff'][0].data == live.efficiency
+        assert [e.source for e in got['events']] == ['latch_release', 'takeoff', 'landing']
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        proc.send_signal(signal.SIGTERM)
+        out, _ = proc.communicate(timeout=15)
+    assert proc.returncode == 0, out
+    assert 'Traceback' not in out

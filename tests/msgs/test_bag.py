@@ -1,0 +1,140 @@
+"""BagWriter files read back by our reader and, message for message, by rosbags and mcap-ros2."""
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from sensor_msgs.msg import Imu, TimeReference
+from std_msgs.msg import Float64
+
+from clover_msgs_py.bag import (BagError, BagWriter, list_topics, message_definition,
+                                read_messages)
+from clover_msgs_py.contract.convert import time_from_ns
+
+T0 = 1_700_000_000_000_000_000
+TOPICS = {'/clover/imu/data_raw': 'sensor_msgs/msg/Imu',
+          '/diagnostics_status': 'diagnostic_msgs/msg/DiagnosticStatus',
+          '/clover/jump/events': 'sensor_msgs/msg/TimeReference',
+          '/clover/jump/efficiency': 'std_msgs/msg/Float64'}
+
+
+def _messages(n=300):
+    out = []
+    for i in range(n):
+        t = T0 + i * 6_666_667
+        imu = Imu()
+        imu.header.stamp = time_from_ns(t)
+        imu.header.frame_id = 'imu_link'
+        imu.linear_acceleration.z = 9.8 + i * 1e-3
+        imu.orientation_covariance[0] = -1.0
+        out.append(('/clover/imu/data_raw', imu, t))
+        if i % 50 == 0:
+            st = DiagnosticStatus(level=DiagnosticStatus.WARN, name='jump', message=f'm{i}',
+                                  hardware_id='clover', values=[KeyValue(key='k', value=str(i))])
+            out.append(('/diagnostics_status', st, t + 1))
+            tr = TimeReference(source='takeoff')
+            tr.header.stamp = time_from_ns(t)
+            tr.time_ref = time_from_ns(t - 1000)
+            out.append(('/clover/jump/events', tr, t + 2))
+            out.append(('/clover/jump/efficiency', Float64(data=i / 1000.0), t + 3))
+    return out
+
+
+def _write(path, compression='zstd', chunk_size=4096):
+    msgs = _messages()
+    with BagWriter(path, chunk_size=chunk_size, compression=compression) as w:
+        for name, type_name in TOPICS.items():
+            w.add_topic(name, type_name)
+        for topic, msg, t in msgs:
+            w.write(topic, msg, t, t)
+    return msgs
+
+
+@pytest.mark.parametrize('compression', ['zstd', 'lz4', 'none'])
+def test_round_trip(tmp_path, compression):
+    p = tmp_path / 'a.mcap'
+    msgs = _write(p, compression)
+    got = list(read_messages(p))
+    assert [(g[0], g[2], g[4]) for g in got] == [(t, ts, m) for t, m, ts in msgs]
+    assert {t.name: t.type_name for t in list_topics(p)} == TOPICS
+    info = {t.name: t for t in list_topics(p)}
+    assert info['/clover/imu/data_raw'].type_hash.startswith('RIHS01_')
+    assert 'reliability' in info['/clover/imu/data_raw'].offered_qos_profiles
+    only = list(read_messages(p, ['/clover/jump/efficiency']))
+    assert len(only) == 6 and all(o[1] == 'std_msgs/msg/Float64' for o in only)
+
+
+def test_schema_is_rosbag2_concatenated_definition():
+    text = message_definition('sensor_msgs/msg/Imu')
+    assert text.startswith(Path(sys.prefix, 'share/sensor_msgs/msg/Imu.msg').read_text())
+    for dep in ('std_msgs/Header', 'builtin_interfaces/Time', 'geometry_msgs/Quaternion',
+                'geometry_msgs/Vector3'):
+        assert f'{"=" * 80}\nMSG: {dep}\n' in text
+
+
+@pytest.mark.parametrize('compression', ['zstd', 'lz4'])
+def test_rosbags_anyreader_decodes_message_for_message(tmp_path, compression):
+    from rosbags.highlevel import AnyReader
+    p = tmp_path / 'b.mcap'
+    msgs = _write(p, compression)
+    with AnyReader([p]) as reader:
+        got = [(c.topic, t, reader.deserialize(raw, c.msgtype)) for c, t, raw in reader.messages()]
+    assert len(got) == len(msgs)
+    for (topic, t, m), (etopic, emsg, et) in zip(got, msgs):
+        assert (topic, t) == (etopic, et)
+        if topic == '/clover/imu/data_raw':
+            assert m.linear_acceleration.z == emsg.linear_acceleration.z
+            assert m.header.frame_id == 'imu_link' and m.orientation_covariance[0] == -1.0
+        elif topic == '/clover/jump/efficiency':
+            assert m.data == emsg.data
+        elif topic == '/clover/jump/events':
+            assert m.source == 'takeoff' and m.time_ref.nanosec == emsg.time_ref.nanosec
+        else:
+            assert m.message == emsg.message and m.values[0].value == emsg.values[0].value
+
+
+def test_mcap_ros2_support_decodes_in_a_fresh_process(tmp_path):
+    p = tmp_path / 'c.mcap'
+    msgs = _write(p, 'lz4')
+    code = ('import sys\nfrom mcap_ros2.reader import read_ros2_messages\n'
+            'for m in read_ros2_messages(sys.argv[1]):\n'
+            '    r = m.ros_msg\n'
+            '    v = getattr(r, "linear_acceleration", None)\n'
+            '    v = v.z if v is not None else getattr(r, "data", getattr(r, "source", getattr(r, "message", "")))\n'
+            '    print(m.channel.topic, m.log_time_ns, v)\n')
+    out = subprocess.run([sys.executable, '-c', code, str(p)], capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    assert len(lines) == len(msgs)
+    for line, (topic, msg, t) in zip(lines, msgs):
+        top, ts, _ = line.split(' ', 2)
+        assert (top, int(ts)) == (topic, t)
+
+
+def test_killed_writer_loses_at_most_the_open_chunk(tmp_path):
+    p = tmp_path / 'killed.mcap'
+    code = ('import os, sys\nfrom std_msgs.msg import Float64\nfrom clover_msgs_py.bag import BagWriter\n'
+            'w = BagWriter(sys.argv[1], chunk_size=2048)\nw.add_topic("/x", "std_msgs/msg/Float64")\n'
+            'for i in range(5000):\n    w.write("/x", Float64(data=float(i)), i, i)\n'
+            'w.flush()\nos.kill(os.getpid(), 9)\n')
+    subprocess.run([sys.executable, '-c', code, str(p)], timeout=60)
+    got = []
+    with pytest.raises(BagError):
+        for item in read_messages(p):
+            got.append(item[4].data)
+    assert got == [float(i) for i in range(len(got))]
+    assert len(got) > 4500
+
+
+@pytest.mark.parametrize('content', [b'', b'garbage' * 10, b'\x89MCAP0\r\n\x01\x02'])
+def test_bad_files_raise_bag_error(tmp_path, content):
+    p = tmp_path / 'bad.mcap'
+    p.write_bytes(content)
+    with pytest.raises(BagError):
+        list(read_messages(p))
+    with pytest.raises(BagError):
+        list_topics(p)
+    with pytest.raises(BagError):
+        list(read_messages(tmp_path / 'missing.mcap'))
