@@ -363,10 +363,17 @@ class Firmware:
 
     def _reschedule(self, t: float) -> None:
         """Restart the periodic streams after STREAM or an IMU rate change."""
-        self._imu_t0, self._imu_k = t, 1
-        self._next_imu = t + 1.0 / self.imu_rate if self.fields & StreamField.IMU else math.inf
+        self._imu_grid(t)
+        if not self.fields & StreamField.IMU:
+            self._next_imu = math.inf
         slow = self.fields & (StreamField.IMU_AUX | StreamField.STATUS)
         self._next_slow = t + 1.0 / SLOW_HZ if slow else math.inf
+
+    def _imu_grid(self, t: float) -> None:
+        """Next IMU sample on the sensor's free-running grid t_boot + k / rate (true time)."""
+        self._imu_t0 = self.t_boot
+        self._imu_k = math.floor((t - self.t_boot) * self.imu_rate + 1e-9) + 1
+        self._next_imu = self._imu_t0 + self._imu_k / self.imu_rate
 
     def _param(self, param: int) -> float | None:
         return {int(ParamId.IMU_RATE_HZ): self.imu_rate,
@@ -382,8 +389,7 @@ class Firmware:
         if ok and msg.param == ParamId.IMU_RATE_HZ and 1 <= v <= 1000:
             self.imu_rate = float(v)
             if self.fields & StreamField.IMU:
-                self._imu_t0, self._imu_k = t, 1
-                self._next_imu = t + 1.0 / self.imu_rate
+                self._imu_grid(t)
         elif ok and msg.param == ParamId.ACCEL_RANGE_G and v in ACCEL_RANGES:
             self.imu.accel_range_g = float(v)
         elif ok and msg.param == ParamId.WATCHDOG_MS and 10 <= v <= 3.6e6:

@@ -35,6 +35,8 @@ class ServerConfig:
     truth_json: str | None = None
     stdin_commands: bool = False        # read 'redock' / 'reboot' / 'quit' lines from stdin
     exit_on_stdin_eof: bool = False
+    tx_log: bool = False                # keep every IMU frame sent: truth 'tx_imu' [t_us, ax..gz]
+    truth_every: float = 1.0            # s of wall time between truth file refreshes
 
 
 class SimServer:
@@ -70,6 +72,8 @@ class SimServer:
         self._imu_wall: list[float] = []       # wall time of each IMU frame's write
         self._n_truth = 0
         self.t = 0.0
+        self.tx_imu: list[list[int]] = []
+        self.epoch_time_ns = time.time_ns()    # system clock (ROS time) at simulation time 0
 
     # ---- control from other threads ----------------------------------------------------------
 
@@ -105,7 +109,10 @@ class SimServer:
     def write_truth(self) -> None:
         if self.config.truth_json:
             write_json(self.config.truth_json, self.fw.truths, self.injected(),
-                       {'timing': self.timing(), 'sim_time': self.t, 'device': self.transport.path})
+                       {'timing': self.timing(), 'sim_time': self.t, 'device': self.transport.path,
+                        'epoch_time_ns': self.epoch_time_ns, 'speed': self.config.speed,
+                        **({'tx_imu': self.tx_imu} if self.config.tx_log else {})})
+            self._truth_written = time.monotonic()
 
     # ---- the loop -----------------------------------------------------------------------------
 
@@ -114,6 +121,8 @@ class SimServer:
             frame = encode(msg, self.fw.next_seq())
             if isinstance(msg, ImuSample):
                 self._imu_pending.append(ts)
+                if self.config.tx_log:
+                    self.tx_imu.append([msg.t_us, msg.ax, msg.ay, msg.az, msg.gx, msg.gy, msg.gz])
             self.delivery.push(self.tx_inj.damage(frame), ts)
 
     def _link_events(self, t: float) -> list:
@@ -127,6 +136,7 @@ class SimServer:
             self._next_drop = (self.faults.link_drop_after * (self.link_drops + 1)
                                if self.link_drops < n else math.inf)
             self.log(f'sim: link dropped at t={t:.3f} s ({self.link_drops}/{n})')
+            self.write_truth()
         if self._link_up_at is not None and t >= self._link_up_at:
             self.transport.reopen()
             self._link_up_at = None
@@ -175,6 +185,9 @@ class SimServer:
         self._stdin_open = self.config.stdin_commands
         self._stdin_buf = b''
         t0 = time.monotonic()
+        self.epoch_time_ns = time.time_ns() - int((time.monotonic() - t0) * 1e9)
+        self.write_truth()
+        self._truth_written = time.monotonic()
         try:
             while not self._stop:
                 wall = time.monotonic()
@@ -210,6 +223,8 @@ class SimServer:
                     self._n_truth = len(self.fw.truths)
                     if self.config.auto_redock is not None:
                         self._redock_at = t + self.config.auto_redock
+                    self.write_truth()
+                if time.monotonic() - self._truth_written > self.config.truth_every:
                     self.write_truth()
                 due = min(self.fw.next_due(), self.delivery.next_due(), self._next_drop,
                           self._reboot_at, self._redock_at,

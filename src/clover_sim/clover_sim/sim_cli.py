@@ -48,6 +48,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument('--auto-redock', metavar='S', type=float,
                    help='re-dock automatically S seconds after each landing')
     p.add_argument('--truth-json', metavar='FILE', help='write the ground truth here')
+    p.add_argument('--tx-log', action='store_true',
+                   help="record every IMU frame sent in the truth file ('tx_imu')")
     p.add_argument('--fast', action='store_true',
                    help=f'run faster than real time (x{FAST_SPEED:g}, or --speed)')
     p.add_argument('--speed', metavar='X', type=float, help='simulation seconds per wall second')
@@ -87,7 +89,8 @@ def build(args, on_truth=None, log=None) -> SimServer:
                          reboot_after=args.reboot_after, direction=args.fault_direction,
                          seed=args.seed)
     server_cfg = ServerConfig(speed=speed, auto_redock=args.auto_redock, truth_json=args.truth_json,
-                              stdin_commands=True, exit_on_stdin_eof=args.exit_on_stdin_eof)
+                              stdin_commands=True, exit_on_stdin_eof=args.exit_on_stdin_eof,
+                              tx_log=getattr(args, 'tx_log', False))
     if args.auto_redock is not None and args.auto_redock < 0:
         raise SimInputError('--auto-redock must be >= 0 s')
     if args.socket is not None:

@@ -1,0 +1,110 @@
+"""ROS node `clover_sim`: the virtual robot's server plus sim/truth and the sim/redock service."""
+from __future__ import annotations
+
+import argparse
+import sys
+import threading
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from std_srvs.srv import Trigger
+
+from clover_msgs_py.contract import names, qos
+from clover_msgs_py.contract.convert import report_status
+from clover_msgs_py.errors import CloverError
+
+from . import sim_cli
+from .truth import EXTRA_KEYS, JumpTruth
+
+# parameter name -> default; mirrors the `clover sim` options (docs/sim.md)
+PARAMETERS = {
+    'link': '', 'socket': -1, 'params': '', 'set': [''], 'rate': 150.0, 'accel_range': 4.0,
+    'noise': 0.08, 'gyro_noise': 0.003, 'clock_offset': 0.0, 'clock_drift_ppm': 0.0,
+    'watchdog_ms': 300.0, 'reel_max_speed': 1.0, 'seed': 0, 'drop_rate': 0.0, 'flip_rate': 0.0,
+    'fault_direction': 'tx', 'latency': 0.0, 'burst': 0, 'link_drop_after': 0.0,
+    'link_drop_count': 1, 'link_down': 0.5, 'reboot_after': 0.0, 'auto_redock': -1.0,
+    'truth_json': '', 'speed': 1.0, 'tx_log': False,
+}
+
+
+class SimNode(Node):
+    """Runs SimServer in a thread; publishes each jump's truth, offers the manual re-dock."""
+
+    def __init__(self) -> None:
+        super().__init__(names.SIM_NODE, namespace=names.NAMESPACE)
+        values = {k: self.declare_parameter(k, v).value for k, v in PARAMETERS.items()}
+        args = argparse.Namespace(
+            link=values['link'] or None, socket=values['socket'] if values['socket'] >= 0 else None,
+            params=values['params'] or None, set=[s for s in values['set'] if s],
+            rate=values['rate'], accel_range=values['accel_range'], noise=values['noise'],
+            gyro_noise=values['gyro_noise'], clock_offset=values['clock_offset'],
+            clock_drift_ppm=values['clock_drift_ppm'], watchdog_ms=values['watchdog_ms'],
+            reel_max_speed=values['reel_max_speed'], seed=values['seed'],
+            drop_rate=values['drop_rate'], flip_rate=values['flip_rate'],
+            fault_direction=values['fault_direction'], latency=values['latency'],
+            burst=values['burst'], link_drop_after=values['link_drop_after'] or None,
+            link_drop_count=values['link_drop_count'], link_down=values['link_down'],
+            reboot_after=values['reboot_after'] or None,
+            auto_redock=values['auto_redock'] if values['auto_redock'] >= 0 else None,
+            truth_json=values['truth_json'] or None, fast=False, speed=values['speed'],
+            exit_on_stdin_eof=False, tx_log=values['tx_log'])
+        self.truth_pub = self.create_publisher(DiagnosticStatus, names.SIM_TRUTH, qos.EVENTS)
+        self.server = sim_cli.build(args, on_truth=self._publish_truth,
+                                    log=lambda text: self.get_logger().info(text))
+        self.create_service(Trigger, names.SRV_SIM_REDOCK, self._redock)
+        self.get_logger().info(f'virtual robot on {self.server.transport.path}')
+        print(self.server.transport.path, flush=True)
+        self._thread = threading.Thread(target=self.server.run, name='clover_sim', daemon=True)
+        self._thread.start()
+
+    def _publish_truth(self, truth: JumpTruth) -> None:
+        status = report_status(truth.report(), name=f'{names.SIM_NODE}: truth', hardware_id='clover_sim')
+        status.values += [KeyValue(key=k, value=repr(getattr(truth, k))) for k in EXTRA_KEYS]
+        self.truth_pub.publish(status)
+
+    def _redock(self, request, response):
+        fw = self.server.fw
+        if fw.plant.docked:
+            response.success, response.message = False, 'already docked'
+            return response
+        self.server.request('redock')
+        deadline = time.monotonic() + 1.0
+        while time.monotonic() < deadline and not fw.plant.docked:
+            time.sleep(0.005)
+        response.success = fw.plant.docked
+        response.message = 'redocked' if response.success else 'not landed yet'
+        return response
+
+    def shutdown(self) -> None:
+        self.server.stop()
+        self._thread.join(2.0)
+        self.server.transport.remove_link()
+        self.server.transport.close()
+
+
+def main(argv=None) -> int:
+    """Console script `clover_sim_node` (honours --ros-args)."""
+    rclpy.init(args=sys.argv if argv is None else argv)
+    node = None
+    try:
+        node = SimNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except CloverError as exc:
+        print(f'clover_sim_node: {exc}', file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.shutdown()
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
