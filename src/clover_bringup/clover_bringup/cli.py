@@ -25,7 +25,13 @@ def build_parser() -> argparse.ArgumentParser:
         description='CLOVER jumping-robot stack: model, virtual robot, driver, analysis, operator commands.')
     subparsers = parser.add_subparsers(dest='command', metavar='COMMAND', required=True)
     for ep in sorted(entry_points(group=ENTRY_POINT_GROUP), key=lambda e: e.name):
-        ep.load()(subparsers)
+        try:
+            register = ep.load()
+        except Exception as exc:   # noqa: BLE001 - one broken package must not take the CLI down
+            print(f'clover: the {ep.name!r} commands are unavailable: {type(exc).__name__}: {exc}',
+                  file=sys.stderr)
+            continue
+        register(subparsers)
     return parser
 
 

@@ -1,0 +1,121 @@
+"""End to end: `clover up --sim` in the background, operator commands from other processes."""
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
+
+from clover_msgs_py.contract import qos
+from clover_msgs_py.contract.convert import jump_report_from_status
+
+from ..ros_harness import NodeProcess, RosClient, ros_domain, ros_env, wait_until
+
+CLI = [sys.executable, '-m', 'clover_bringup.cli']
+
+
+def clover(domain: int, *args: str, timeout: float = 90.0) -> subprocess.CompletedProcess:
+    return subprocess.run([*CLI, *args], env=ros_env(domain), capture_output=True, text=True, timeout=timeout)
+
+
+def up(domain: int, *args: str) -> NodeProcess:
+    return NodeProcess([*CLI, 'up', *args], env=ros_env(domain))
+
+
+def wait_ready(domain: int, stack: NodeProcess) -> None:
+    wait_until(lambda: '] ready:' in stack.output() or not stack.alive(), 40, 'clover up ready')
+    assert stack.alive(), stack.output()[-2000:]
+    wait_until(lambda: clover(domain, 'ping').returncode == 0, 30, 'ping through the stack')
+
+
+def test_jump_matches_truth_and_the_recording(tmp_path):
+    domain = ros_domain()
+    rec_dir = tmp_path / 'rec'
+    with up(domain, '--sim', '--record', str(rec_dir)) as stack, RosClient(domain) as ros:
+        truths = ros.collect(DiagnosticStatus, 'sim/truth', qos.EVENTS)
+        wait_ready(domain, stack)
+        r = clover(domain, 'jump', '--json')
+        assert r.returncode == 0, r.stderr + stack.output()[-2000:]
+        live = json.loads(r.stdout)
+        wait_until(lambda: truths, 10, 'sim/truth')
+        truth = jump_report_from_status(truths[-1])
+        assert live['efficiency'] == pytest.approx(truth.efficiency, abs=0.015)
+        assert live['flight_time'] == pytest.approx(truth.flight_time, abs=0.005)
+        assert set(live) >= {'t_release', 't_takeoff', 't_landing', 'flight_time', 'v0', 'apex', 'E_K', 'E_P',
+                             'efficiency', 'flags'}
+        status = clover(domain, 'status', '--json')
+        assert status.returncode == 0, status.stderr
+        doc = json.loads(status.stdout)
+        assert doc['values']['link'] == 'up' and doc['last_jump']['index'] == live['index']
+        time.sleep(1.0)        # let the recorder take the last messages
+    code = stack.proc.returncode
+    assert code == 0, stack.output()[-2000:]
+    out = stack.output()
+    assert out.index('driver stopped') < out.index('record stopped')    # safe order: driver first
+    recordings = list(rec_dir.glob('clover-*.mcap'))
+    assert len(recordings) == 1
+    a = clover(domain, 'analyze', str(recordings[0]), '--json')
+    assert a.returncode == 0, a.stderr
+    offline = json.loads(a.stdout)['jumps']
+    assert len(offline) == 1
+    for key in ('t_release', 't_takeoff', 't_landing', 'flight_time', 'v0', 'efficiency'):
+        assert offline[0][key] == pytest.approx(live[key], abs=1e-6), key
+
+
+def test_operator_errors_on_a_live_virtual_robot():
+    domain = ros_domain()
+    with up(domain, '--sim') as stack:
+        wait_ready(domain, stack)
+        r = clover(domain, 'wind')
+        assert r.returncode == 1 and 'not allowed in the robot state IDLE' in r.stderr
+        r = clover(domain, 'wind', '--speed', '5')
+        assert r.returncode == 2 and 'not in (0, 1]' in r.stderr and 'Traceback' not in r.stderr
+        r = clover(domain, 'echo', 'no/such/topic', '--once')
+        assert r.returncode == 2 and 'no topic /clover/no/such/topic' in r.stderr
+        r = clover(domain, 'echo', 'imu/data_raw', '--once', '--json')
+        assert r.returncode == 0, r.stderr
+        msg = json.loads(r.stdout)
+        assert msg['header']['frame_id'] == 'imu_link' and msg['orientation_covariance'][0] == -1.0
+        assert clover(domain, 'estop').returncode == 0
+        r = clover(domain, 'wind')
+        assert r.returncode == 1 and 'faulted' in r.stderr
+        r = clover(domain, 'arm')
+        assert r.returncode == 1 and 'disarm, then arm' in r.stderr
+        assert clover(domain, 'disarm').returncode == 0
+        assert clover(domain, 'arm').returncode == 0
+        r = clover(domain, 'redock')
+        assert r.returncode == 1 and 'already docked' in r.stderr        # not LANDED: refused
+        topics = clover(domain, 'topics', '--json')
+        assert '/clover/imu/data_raw' in json.loads(topics.stdout)
+
+
+def test_wind_while_disconnected(tmp_path):
+    domain = ros_domain()
+    with up(domain, '--port', str(tmp_path / 'no-robot-here')) as stack:
+        wait_until(lambda: '] ready:' in stack.output(), 30, 'clover up ready')
+        wait_until(lambda: 'link is disconnected' in clover(domain, 'wind').stderr, 20, 'wind refused: link down')
+        r = clover(domain, 'arm')
+        assert r.returncode == 1 and 'link is disconnected' in r.stderr
+
+
+def test_no_stack_running_is_a_clear_error():
+    domain = ros_domain()
+    r = clover(domain, 'ping', timeout=30)
+    assert r.returncode == 1 and 'not available' in r.stderr and 'Traceback' not in r.stderr
+
+
+def test_bad_up_arguments():
+    domain = ros_domain()
+    r = clover(domain, 'up', '--sim', '--params', '/no/such.yaml')
+    assert r.returncode == 2 and 'not found' in r.stderr
+    r = clover(domain, 'up')
+    assert r.returncode == 2
+
+
+def test_every_command_has_help():
+    for cmd in ('up', 'ping', 'status', 'arm', 'disarm', 'wind', 'stop', 'estop', 'redock', 'echo',
+                'topics', 'jump', 'demo', 'model', 'sim', 'analyze', 'record', 'replay'):
+        r = subprocess.run([*CLI, cmd, '--help'], capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0 and 'usage: clover' in r.stdout, (cmd, r.stderr)
