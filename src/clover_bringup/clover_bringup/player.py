@@ -1,0 +1,207 @@
+"""Re-publish a rosbag2-layout MCAP recording with its recorded timing.
+
+`Player(path, topics=None)` checks the whole file when it is made: a missing, unreadable,
+truncated or corrupt file, one that is not rosbag2's layout (cdr messages, ros2msg schemas), an
+uninstalled message type or a `topics` name the file does not have raise `BagError` (an
+InputError) before any ROS entity exists. `play(node, rate, loop)` then creates one publisher per
+topic with the recorded offered QoS and publishes the raw CDR bytes, spacing messages by their
+log-time deltas divided by `rate`.
+"""
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterable
+
+import yaml
+from clover_msgs_py import bag
+from clover_msgs_py.bag import BagError, message_class
+from rclpy.duration import Duration
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile,
+                       ReliabilityPolicy)
+
+_INFINITE_NS = 2 ** 63 - 1
+DEFAULT_DEPTH = 10
+
+
+@dataclass(frozen=True)
+class Channel:
+    topic: str
+    type_name: str
+    qos: QoSProfile
+    message_count: int
+
+
+# ---------------------------------------------------------------- QoS from the YAML
+
+def _duration(value) -> Duration | None:
+    if not isinstance(value, dict):
+        return None
+    sec, nsec = int(value.get('sec', 0)), int(value.get('nsec', 0))
+    ns = sec * 1_000_000_000 + nsec
+    if ns <= 0 or ns >= _INFINITE_NS or sec >= 2147483647:
+        return None                                   # infinite (any of its spellings)
+    return Duration(nanoseconds=ns)
+
+
+def _enum(enum, value, default):
+    try:
+        if isinstance(value, str):
+            return enum[value.upper()]
+        return enum(int(value))
+    except (KeyError, ValueError, TypeError):
+        return default
+
+
+def publisher_qos(qos_yaml: str) -> QoSProfile:
+    """One publisher QoS from the recorded offered profiles: the strongest of them, so every
+    subscriber that matched one of the original publishers matches the replay."""
+    try:
+        items = yaml.safe_load(qos_yaml) if qos_yaml else []
+    except yaml.YAMLError:
+        items = []
+    items = [i for i in items if isinstance(i, dict)] if isinstance(items, list) else []
+    if not items:
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEFAULT_DEPTH,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+    rel = [_enum(ReliabilityPolicy, i.get('reliability'), ReliabilityPolicy.RELIABLE)
+           for i in items]
+    dur = [_enum(DurabilityPolicy, i.get('durability'), DurabilityPolicy.VOLATILE) for i in items]
+    depth = max([int(i.get('depth') or 0) for i in items] + [DEFAULT_DEPTH])
+    qos = QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=(ReliabilityPolicy.RELIABLE if ReliabilityPolicy.RELIABLE in rel
+                     else ReliabilityPolicy.BEST_EFFORT),
+        durability=(DurabilityPolicy.TRANSIENT_LOCAL if DurabilityPolicy.TRANSIENT_LOCAL in dur
+                    else DurabilityPolicy.VOLATILE))
+    first = items[0]
+    if len(items) == 1:                                # one publisher: its remaining policies
+        for key in ('deadline', 'lifespan', 'liveliness_lease_duration'):
+            d = _duration(first.get(key))
+            if d is not None:
+                setattr(qos, key, d)
+        qos.liveliness = _enum(LivelinessPolicy, first.get('liveliness'),
+                               LivelinessPolicy.SYSTEM_DEFAULT)
+        if qos.liveliness == LivelinessPolicy.UNKNOWN:
+            qos.liveliness = LivelinessPolicy.SYSTEM_DEFAULT
+    return qos
+
+
+# ---------------------------------------------------------------- player
+
+class Player:
+    """A checked recording, ready to be re-published."""
+
+    def __init__(self, path: str | Path, topics: Iterable[str] | None = None) -> None:
+        self.path = Path(path)
+        self.channels = self._scan()
+        if topics is not None:
+            wanted = [t if t.startswith('/') else '/' + t for t in topics]
+            unknown = [t for t in wanted if t not in self.channels]
+            if unknown:
+                raise BagError(f'{self.path}: no topic {", ".join(unknown)} in the recording '
+                               f'(it has {", ".join(sorted(self.channels)) or "none"})')
+            self.channels = {t: self.channels[t] for t in wanted}
+        self.message_count = sum(c.message_count for c in self.channels.values())
+        self.published = 0
+        self._stop = threading.Event()
+
+    def _scan(self) -> dict[str, Channel]:
+        """Read the whole file once (BagError on anything wrong), collecting its channels."""
+        stream = bag._open_reader(self.path)
+        found: dict[int, tuple] = {}
+        counts: dict[int, int] = {}
+        try:
+            for schema, channel, _ in bag._iter_stream(stream, found):
+                counts[channel.id] = counts.get(channel.id, 0) + 1
+        finally:
+            stream.close()
+        out: dict[str, Channel] = {}
+        for cid, (schema, channel) in sorted(found.items()):
+            if schema is None or channel.message_encoding != 'cdr' or \
+                    schema.encoding != 'ros2msg':
+                raise BagError(f'{self.path} is not a rosbag2 recording (topic {channel.topic}: '
+                               f'{channel.message_encoding or "no"} messages, '
+                               f'{schema.encoding if schema else "no"} schema)')
+            message_class(schema.name)                  # BagError when not installed
+            if channel.topic in out:
+                continue
+            out[channel.topic] = Channel(channel.topic, schema.name,
+                                         publisher_qos(channel.metadata.get(
+                                             'offered_qos_profiles', '')),
+                                         counts.get(cid, 0))
+        return out
+
+    def _messages(self):
+        """(topic, log_time_ns, cdr) in file order for the selected topics."""
+        stream = bag._open_reader(self.path)
+        try:
+            for _, channel, message in bag._iter_stream(stream, {}):
+                if channel.topic in self.channels:
+                    yield channel.topic, message.log_time, message.data
+        finally:
+            stream.close()
+
+    def stop(self) -> None:
+        """Make a running play() return (from another thread or a signal handler)."""
+        self._stop.set()
+
+    def play(self, node, rate: float = 1.0, loop: bool = False, start_delay: float = 0.5,
+             on_message: Callable[[str, int], None] | None = None, linger: float = 0.3,
+             wait_subscribers: float = 0.0) -> int:
+        """Publish the recording on `node`; returns how many messages were published.
+
+        `start_delay` seconds pass between creating the publishers and the first message, so
+        that subscribers discover them; then, with `wait_subscribers` > 0, up to that many
+        seconds more until every topic has a subscriber; `linger` seconds after the last one let reliable
+        deliveries finish before the publishers go. Publishing needs no spinning.
+        """
+        if not rate > 0:
+            raise BagError(f'rate must be > 0 (got {rate})')
+        pubs = {t: node.create_publisher(message_class(c.type_name), t, c.qos)
+                for t, c in self.channels.items()}
+        try:
+            if self._stop.wait(start_delay):
+                return self.published
+            if wait_subscribers > 0:
+                deadline = time.monotonic() + wait_subscribers
+                while any(p.get_subscription_count() == 0 for p in pubs.values()):
+                    if self._stop.wait(0.02) or time.monotonic() > deadline:
+                        break
+                if self._stop.wait(0.1):
+                    return self.published
+            while True:
+                self._play_once(pubs, rate, on_message)
+                if not loop or self._stop.is_set() or self.message_count == 0:
+                    break
+            self._stop.wait(linger)
+            return self.published
+        finally:
+            for pub in pubs.values():
+                try:
+                    node.destroy_publisher(pub)
+                except Exception:   # noqa: BLE001 - context already shut down
+                    pass
+
+    def _play_once(self, pubs, rate: float, on_message) -> None:
+        first = None
+        start = 0.0
+        for topic, log_time, data in self._messages():
+            if first is None:
+                first, start = log_time, time.monotonic()
+            target = start + (log_time - first) / 1e9 / rate
+            while True:
+                left = target - time.monotonic()
+                if left <= 0:
+                    break
+                if self._stop.wait(min(left, 0.05)):
+                    return
+            if self._stop.is_set():
+                return
+            pubs[topic].publish(bytes(data))
+            self.published += 1
+            if on_message is not None:
+                on_message(topic, log_time)

@@ -1,0 +1,95 @@
+"""`clover record OUT.mcap [--topics T ...] [--chunk-interval S] [--duration S]`.
+
+Records every topic (or the given ones, also those that appear later) into a rosbag2-layout
+MCAP file; a status line goes to stderr about once a second. Ctrl-C / SIGTERM / --duration end
+the recording cleanly (summary written); a SIGKILL loses at most the last --chunk-interval.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+
+from clover_msgs_py.errors import InputError
+
+from .recorder import RecorderStatus, start_recorder
+
+NODE_NAME = 'clover_recorder'
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f'{text!r} is not a number') from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f'{text!r} must be > 0')
+    return value
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        'record', help='record ROS topics into an MCAP file (rosbag2 layout)',
+        description=__doc__.split('\n\n', 1)[1], formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('out', metavar='OUT.mcap', help='file to write (overwritten)')
+    p.add_argument('--topics', nargs='+', metavar='T',
+                   help='topics to record (default: all but /rosout, /parameter_events)')
+    p.add_argument('--chunk-interval', type=_positive, default=1.0, metavar='S',
+                   help='close a chunk at least every S seconds (default 1): what a SIGKILL loses')
+    p.add_argument('--duration', type=_positive, default=None, metavar='S',
+                   help='stop after S seconds (default: until Ctrl-C / SIGTERM)')
+    p.add_argument('--compression', choices=('zstd', 'lz4', 'none'), default='zstd',
+                   help='chunk compression (default zstd)')
+    p.set_defaults(func=run)
+
+
+def format_status(path: str, status: RecorderStatus) -> str:
+    return (f'recording {path}: {status.messages} msgs, {status.bytes / 1024:.1f} KiB, '
+            f'{status.duration:.1f} s, {status.topics} topics')
+
+
+def run(args) -> int:
+    if not args.out.endswith('.mcap'):
+        raise InputError(f'{args.out}: the output file name must end in .mcap')
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    tty = sys.stderr.isatty()
+
+    def show(status: RecorderStatus) -> None:
+        line = format_status(args.out, status)
+        sys.stderr.write(f'\r{line}\x1b[K' if tty else line + '\n')
+        sys.stderr.flush()
+
+    node = rclpy.create_node(NODE_NAME, context=context)
+    recorder = None
+    try:
+        recorder = start_recorder(node, args.out, args.topics,
+                                  chunk_interval=args.chunk_interval,
+                                  compression=args.compression, on_status=show)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        deadline = None if args.duration is None else time.monotonic() + args.duration
+        try:
+            while context.ok():
+                if deadline is not None:
+                    left = deadline - time.monotonic()
+                    if left <= 0:
+                        break
+                    executor.spin_once(timeout_sec=min(0.1, left))
+                else:
+                    executor.spin_once(timeout_sec=0.1)
+        except (ExternalShutdownException, KeyboardInterrupt):
+            pass
+    finally:
+        if recorder is not None:
+            final = recorder.close()
+            if tty:
+                sys.stderr.write('\n')
+            sys.stderr.write(format_status(args.out, final).replace('recording', 'recorded', 1)
+                             + '\n')
+        node.destroy_node()
+        context.try_shutdown()
+    return 0

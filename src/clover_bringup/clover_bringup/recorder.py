@@ -1,0 +1,288 @@
+"""Record ROS topics into an MCAP file in rosbag2's layout (via clover_msgs_py.bag).
+
+`Recorder` discovers topics (all of them, or the given names) on a timer, also while running,
+subscribes each with `raw=True` and a QoS compatible with every publisher seen at subscription
+time (reliable only if all are reliable, transient-local only if all offer it), and writes the
+CDR bytes with log time = receive time (the node clock) and publish time = the message's
+`header.stamp` when its first field is a std_msgs/Header (else the receive time). Each channel
+carries the publishers' offered QoS in rosbag2's `offered_qos_profiles` YAML.
+
+Chunks are closed at least every `chunk_interval` seconds (and every `chunk_size` bytes), each
+followed by a provisional summary + footer, so after a SIGKILL the file is a complete MCAP that
+lacks only the open chunk (at most `chunk_interval` of data).
+
+`start_recorder(node, path, topics)` is the in-process entry (`clover up --record`); the caller
+spins `node` and calls `recorder.close()` at the end.
+"""
+from __future__ import annotations
+
+import struct
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterable
+
+from clover_msgs_py.bag import BagError, BagWriter, message_class
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+# Not recorded unless asked for by name: every node's own parameter/log traffic.
+DEFAULT_EXCLUDE = frozenset(('/rosout', '/parameter_events'))
+SUBSCRIPTION_DEPTH = 1000        # queue per topic (raw messages are small; a burst must not drop)
+_INFINITE_NS = 2 ** 63 - 1
+
+
+@dataclass(frozen=True)
+class RecorderStatus:
+    """What a recorder has written so far."""
+    messages: int
+    bytes: int              # CDR payload bytes written
+    duration: float         # seconds since the recorder started
+    topics: int             # topics subscribed
+
+
+class _CheckpointBagWriter(BagWriter):
+    """BagWriter whose file is a complete MCAP (summary, footer) after every checkpoint.
+
+    A checkpoint closes the open chunk, then writes the summary + footer after it; the next
+    checkpoint truncates that provisional tail and appends the new chunk and a new tail. Chunks
+    are only closed by checkpoints (the mcap writer's own size limit is disabled and applied
+    here), so between checkpoints nothing touches the file: a SIGKILL leaves the file of the
+    last checkpoint, readable by every MCAP reader. Only a kill inside a checkpoint (a few ms)
+    leaves a file without footer, which clover_msgs_py.bag and mcap's stream reader still read.
+    """
+
+    def __init__(self, path, chunk_size: int, compression: str) -> None:
+        super().__init__(path, chunk_size=2 ** 62, compression=compression)
+        self._limit = int(chunk_size)
+        self._open_bytes = 0
+        self._open_messages = 0
+        self._tail: int | None = None           # offset of the provisional summary, if any
+
+    def write(self, topic, msg, log_time_ns, publish_time_ns=None) -> None:
+        super().write(topic, msg, log_time_ns, publish_time_ns)
+        self._open_messages += 1
+        self._open_bytes += len(msg) if isinstance(msg, (bytes, bytearray, memoryview)) else 0
+        if self._open_bytes >= self._limit:
+            self.checkpoint()
+
+    def _drop_tail(self) -> None:
+        if self._tail is not None:
+            self._file.seek(self._tail)
+            self._file.truncate()
+            # finish() appends to the writer's summary-offset list: start it again
+            self._writer._Writer__summary_offsets.clear()   # noqa: SLF001
+            self._tail = None
+
+    def checkpoint(self) -> None:
+        """Close the open chunk (if it has messages) and leave a complete file on disk."""
+        if self._closed or (self._open_messages == 0 and self._tail is not None):
+            return
+        self._drop_tail()
+        self._writer.flush()                    # the open chunk + its message indexes
+        self._tail = self._file.tell()
+        self._writer.finish()                   # DataEnd, summary, footer, magic (stream open)
+        self._file.flush()
+        self._open_bytes = self._open_messages = 0
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._drop_tail()
+        super().close()
+
+
+# ---------------------------------------------------------------- QoS helpers
+
+def _duration_yaml(ns: int) -> str:
+    ns = min(int(ns), _INFINITE_NS)
+    return f'sec: {ns // 1_000_000_000}\n    nsec: {ns % 1_000_000_000}'
+
+
+def qos_yaml(profiles: Iterable[QoSProfile]) -> str:
+    """rosbag2's `offered_qos_profiles` YAML (integer enums, as Jazzy's rosbag2 writes)."""
+    out = []
+    for q in profiles:
+        out.append(
+            f'- history: {int(q.history)}\n  depth: {int(q.depth)}\n'
+            f'  reliability: {int(q.reliability)}\n  durability: {int(q.durability)}\n'
+            f'  deadline:\n    {_duration_yaml(q.deadline.nanoseconds)}\n'
+            f'  lifespan:\n    {_duration_yaml(q.lifespan.nanoseconds)}\n'
+            f'  liveliness: {int(q.liveliness)}\n'
+            f'  liveliness_lease_duration:\n    '
+            f'{_duration_yaml(q.liveliness_lease_duration.nanoseconds)}\n'
+            f'  avoid_ros_namespace_conventions: '
+            f'{"true" if q.avoid_ros_namespace_conventions else "false"}\n')
+    return ''.join(out)
+
+
+def subscription_qos(offered: list[QoSProfile]) -> QoSProfile:
+    """A QoS that matches every offered profile (rosbag2's adaptation rule)."""
+    reliable = bool(offered) and all(q.reliability == ReliabilityPolicy.RELIABLE for q in offered)
+    latched = bool(offered) and all(
+        q.durability == DurabilityPolicy.TRANSIENT_LOCAL for q in offered)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE))
+
+
+def _has_header(cls) -> bool:
+    fields = cls.get_fields_and_field_types()
+    first = next(iter(fields.items()), (None, None))
+    return first == ('header', 'std_msgs/Header')
+
+
+def header_stamp_ns(cdr: bytes) -> int | None:
+    """header.stamp (ns) of a CDR message whose first field is a std_msgs/Header."""
+    if len(cdr) < 12:
+        return None
+    fmt = '<iI' if cdr[1] & 1 else '>iI'           # encapsulation: 0x0001 = CDR little endian
+    sec, nsec = struct.unpack_from(fmt, cdr, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+# ---------------------------------------------------------------- recorder
+
+class Recorder:
+    """Topic discovery + raw subscriptions + a BagWriter; all its work runs in `node`'s executor."""
+
+    def __init__(self, node, path: str | Path, topics: Iterable[str] | None = None, *,
+                 chunk_interval: float = 1.0, chunk_size: int = 1024 * 1024,
+                 compression: str = 'zstd', discovery_interval: float = 0.5,
+                 on_status: Callable[[RecorderStatus], None] | None = None,
+                 status_interval: float = 1.0, exclude: Iterable[str] = DEFAULT_EXCLUDE) -> None:
+        self.node = node
+        self.path = Path(path)
+        self._wanted = None if topics is None else {self._resolve(t) for t in topics}
+        self._exclude = frozenset(exclude) - (self._wanted or set())
+        self._writer = _CheckpointBagWriter(self.path, chunk_size=chunk_size,
+                                            compression=compression)
+        self._writer.checkpoint()               # a valid (empty) file from the start
+        self._lock = threading.Lock()
+        self._subs: dict[str, object] = {}
+        self._skipped: set[str] = set()
+        self._messages = 0
+        self._bytes = 0
+        self._started = time.monotonic()
+        self._closed = False
+        self._clock = node.get_clock()
+        self._on_status = on_status
+        self._timers = [node.create_timer(discovery_interval, self.discover),
+                        node.create_timer(chunk_interval, self.close_chunk)]
+        if on_status is not None:
+            self._timers.append(node.create_timer(status_interval, self._report))
+        self.discover()
+
+    def _resolve(self, name: str) -> str:
+        try:
+            return self.node.resolve_topic_name(name)
+        except Exception:   # noqa: BLE001 - invalid names are reported by the subscription
+            return name if name.startswith('/') else '/' + name
+
+    # -- discovery
+
+    def discover(self) -> None:
+        """Subscribe every new topic that matches (called on a timer; safe to call any time)."""
+        if self._closed:
+            return
+        for name, types in self.node.get_topic_names_and_types():
+            if name in self._subs or name in self._skipped:
+                continue
+            if self._wanted is not None and name not in self._wanted:
+                continue
+            if self._wanted is None and (name in self._exclude or '/_' in name):
+                continue
+            infos = self.node.get_publishers_info_by_topic(name)
+            if not infos:
+                continue                                # only subscribers so far
+            self._subscribe(name, types, [i.qos_profile for i in infos])
+
+    def _subscribe(self, name: str, types: list[str], offered: list[QoSProfile]) -> None:
+        type_name = types[0]
+        if len(types) > 1:
+            self.node.get_logger().warning(
+                f'topic {name} has several types {types}: recording {type_name}')
+        try:
+            cls = message_class(type_name)
+            with self._lock:
+                self._writer.add_topic(name, type_name, qos_yaml(offered))
+        except BagError as exc:
+            self.node.get_logger().warning(f'not recording {name}: {exc}')
+            self._skipped.add(name)
+            return
+        stamped = _has_header(cls)
+
+        def on_message(data: bytes, _topic=name, _stamped=stamped) -> None:
+            self._write(_topic, data, _stamped)
+
+        self._subs[name] = self.node.create_subscription(
+            cls, name, on_message, subscription_qos(offered), raw=True)
+        self.node.get_logger().info(f'recording {name} ({type_name})')
+
+    # -- writing
+
+    def _write(self, topic: str, data: bytes, stamped: bool) -> None:
+        now = self._clock.now().nanoseconds
+        publish = header_stamp_ns(data) if stamped else None
+        with self._lock:
+            if self._closed:
+                return
+            self._writer.write(topic, data, now, publish if publish else now)
+            self._messages += 1
+            self._bytes += len(data)
+
+    def close_chunk(self) -> None:
+        """Close the open chunk now (the timer calls this every chunk_interval)."""
+        with self._lock:
+            if not self._closed:
+                self._writer.checkpoint()
+
+    # -- status and end
+
+    def status(self) -> RecorderStatus:
+        return RecorderStatus(self._messages, self._bytes, time.monotonic() - self._started,
+                              len(self._subs))
+
+    def _report(self) -> None:
+        if self._on_status is not None and not self._closed:
+            self._on_status(self.status())
+
+    @property
+    def topics(self) -> list[str]:
+        return sorted(self._subs)
+
+    def close(self) -> RecorderStatus:
+        """Stop recording and write the file's summary (idempotent); the final status."""
+        with self._lock:
+            if not self._closed:
+                self._closed = True
+                self._writer.close()
+        for timer in self._timers:
+            try:
+                self.node.destroy_timer(timer)
+            except Exception:   # noqa: BLE001 - node or context already gone
+                pass
+        for sub in self._subs.values():
+            try:
+                self.node.destroy_subscription(sub)
+            except Exception:   # noqa: BLE001
+                pass
+        self._timers = []
+        return self.status()
+
+    def __enter__(self) -> Recorder:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def start_recorder(node, path: str | Path, topics: Iterable[str] | None = None,
+                   **options) -> Recorder:
+    """Start recording `topics` (None: all) seen by `node` into `path`; the caller spins `node`.
+
+    Options are Recorder's (chunk_interval, chunk_size, compression, on_status, ...).
+    Raises BagWriteError when the file cannot be created.
+    """
+    return Recorder(node, path, topics, **options)

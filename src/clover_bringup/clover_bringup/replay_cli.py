@@ -1,0 +1,64 @@
+"""`clover replay FILE.mcap [--rate R] [--topics T ...] [--loop]`.
+
+Re-publishes a rosbag2-layout MCAP recording with its recorded timing (log-time deltas divided
+by --rate) and the recorded offered QoS. The whole file is checked first: a missing, unreadable,
+truncated or non-rosbag2 file, or a --topics name it does not have, is a one-line error (exit 2)
+and nothing is published. Ctrl-C / SIGTERM stop the replay.
+"""
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+
+from .player import Player
+from .record_cli import _positive
+
+NODE_NAME = 'clover_player'
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        'replay', help='re-publish an MCAP recording with its timing',
+        description=__doc__.split('\n\n', 1)[1], formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument('file', metavar='FILE.mcap', help='recording to play')
+    p.add_argument('--rate', type=_positive, default=1.0, metavar='R',
+                   help='playback speed factor (default 1; 2 = twice as fast)')
+    p.add_argument('--topics', nargs='+', metavar='T', help='only these topics (default all)')
+    p.add_argument('--loop', action='store_true', help='start again at the end, until Ctrl-C')
+    p.add_argument('--delay', type=float, default=0.5, metavar='S',
+                   help='wait S seconds after creating the publishers, for discovery (default 0.5)')
+    p.add_argument('--wait-subscribers', type=float, default=0.0, metavar='S',
+                   help='then wait up to S more seconds until every topic has a subscriber')
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    player = Player(args.file, args.topics)          # BagError (exit 2) before any ROS entity
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    context = rclpy.Context()
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+    previous = {}
+
+    def on_signal(signum, frame) -> None:
+        player.stop()
+
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        previous[sig] = signal.signal(sig, on_signal)
+    node = rclpy.create_node(NODE_NAME, context=context)
+    try:
+        print(f'replaying {args.file}: {player.message_count} msgs on '
+              f'{len(player.channels)} topics at rate {args.rate:g}'
+              f'{" (loop)" if args.loop else ""}', file=sys.stderr)
+        count = player.play(node, rate=args.rate, loop=args.loop,
+                            start_delay=max(0.0, args.delay),
+                            wait_subscribers=max(0.0, args.wait_subscribers))
+        print(f'replayed {count} msgs', file=sys.stderr)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        node.destroy_node()
+        context.try_shutdown()
+    return 0

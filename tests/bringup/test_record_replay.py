@@ -1,0 +1,398 @@
+"""clover record / clover replay with real processes: a publisher, the recorder, the player.
+
+The publisher (PUBLISHER below, run with `python -c`) sends sensor_msgs/Imu at 150 Hz on
+/clover/imu/data_raw (SENSOR_PUB), a TimeReference at 5 Hz on /clover/robot/events (EVENTS,
+transient local) and a DiagnosticStatus at 2 Hz on /clover/jump/report (EVENTS); each message
+carries its sequence number so loss and order can be checked.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.ros_harness import NodeProcess, RosClient, ros_domain, ros_env, wait_until
+
+IMU = '/clover/imu/data_raw'
+EVENTS = '/clover/robot/events'
+REPORT = '/clover/jump/report'
+TOPICS = (IMU, EVENTS, REPORT)
+
+PUBLISHER = r'''
+import sys, time, rclpy
+from rclpy.executors import ExternalShutdownException
+from sensor_msgs.msg import Imu, TimeReference
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from clover_msgs_py.contract import qos
+rclpy.init()
+node = rclpy.create_node('rr_publisher', namespace='clover')
+imu = node.create_publisher(Imu, 'imu/data_raw', qos.SENSOR_PUB)
+ev = node.create_publisher(TimeReference, 'robot/events', qos.EVENTS)
+rep = node.create_publisher(DiagnosticStatus, 'jump/report', qos.EVENTS)
+clock = node.get_clock()
+n = 0
+period = 1 / 150
+start = time.monotonic()
+try:
+    while rclpy.ok():
+        now = clock.now().to_msg()
+        m = Imu()
+        m.header.stamp = now
+        m.header.frame_id = 'imu_link'
+        m.linear_acceleration.x = float(n)
+        m.linear_acceleration.z = 9.81
+        m.angular_velocity.y = n * 0.001
+        m.orientation_covariance[0] = -1.0
+        imu.publish(m)
+        if n % 30 == 0:
+            e = TimeReference()
+            e.header.stamp = now
+            e.header.frame_id = 'imu_link'
+            e.time_ref = now
+            e.source = f'event_{n // 30}'
+            ev.publish(e)
+        if n % 75 == 0:
+            s = DiagnosticStatus(level=DiagnosticStatus.OK, name='rr', message=f'report {n // 75}',
+                                 values=[KeyValue(key='n', value=str(n))])
+            rep.publish(s)
+        n += 1
+        delay = start + n * period - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+except (KeyboardInterrupt, ExternalShutdownException):
+    pass
+'''
+
+
+def clover(*args: str) -> list[str]:
+    return [sys.executable, '-m', 'clover_bringup.cli', *args]
+
+
+def seq(topic: str, msg) -> int:
+    """The sequence number a publisher message carries."""
+    if topic == IMU:
+        return int(msg.linear_acceleration.x)
+    if topic == EVENTS:
+        return int(msg.source.split('_')[1])
+    return int(msg.message.split()[1])
+
+
+def decode_ours(path: Path, strict: bool = True) -> list[tuple[str, int, object]]:
+    from clover_msgs_py.bag import BagError, read_messages
+    out = []
+    try:
+        for topic, _type, log_time, _pub, msg in read_messages(path):
+            out.append((topic, log_time, msg))
+    except BagError:
+        if strict:
+            raise
+    return out
+
+
+def decode_rosbags(path: Path) -> list[tuple[str, int, object]]:
+    from rosbags.highlevel import AnyReader
+    out = []
+    with AnyReader([path]) as reader:       # types from the definitions embedded in the file
+        for conn, timestamp, raw in reader.messages(connections=reader.connections):
+            out.append((conn.topic, timestamp, reader.deserialize(raw, conn.msgtype)))
+    return out
+
+
+class _NoSeek:
+    """A forward-only stream: makes mcap read the records in order (no summary needed)."""
+
+    def __init__(self, f) -> None:
+        self._f = f
+
+    def read(self, n: int = -1) -> bytes:
+        return self._f.read(n)
+
+
+def decode_mcap_ros2(path: Path, seekable: bool = True) -> list[tuple[str, int, object]]:
+    from mcap_ros2.reader import read_ros2_messages
+    from clover_msgs_py import bag
+    bag._zstd_ready()                       # zstd without the zstandard package
+    out = []
+    with open(path, 'rb') as f:
+        for m in read_ros2_messages(f if seekable else _NoSeek(f)):
+            out.append((m.channel.topic, m.log_time_ns, m.ros_msg))
+    return out
+
+
+def same_content(topic: str, a, b) -> bool:
+    """A message as rclpy decodes it (a) equals a dynamic decode (b: rosbags or mcap_ros2)."""
+    stamp = (a.header.stamp.sec, a.header.stamp.nanosec) if hasattr(a, 'header') else None
+    if stamp is not None and stamp != (b.header.stamp.sec, b.header.stamp.nanosec):
+        return False
+    if topic == IMU:
+        return (a.header.frame_id == b.header.frame_id
+                and a.linear_acceleration.x == b.linear_acceleration.x
+                and a.linear_acceleration.z == b.linear_acceleration.z
+                and a.angular_velocity.y == b.angular_velocity.y
+                and list(a.orientation_covariance) == list(b.orientation_covariance))
+    if topic == EVENTS:
+        return (a.source == b.source and a.time_ref.sec == b.time_ref.sec
+                and a.time_ref.nanosec == b.time_ref.nanosec)
+    return (_level(a.level) == _level(b.level) and a.message == b.message
+            and [(k.key, k.value) for k in a.values] == [(k.key, k.value) for k in b.values])
+
+
+def _level(value) -> int:
+    return value[0] if isinstance(value, (bytes, bytearray)) else int(value)
+
+
+def recorded_count(rec: NodeProcess) -> int:
+    """Messages in the recorder's last status line (-1 before the first one)."""
+    lines = [ln for ln in rec.output().splitlines() if ln.startswith('recording ') and ' msgs,' in ln]
+    return int(lines[-1].split(': ', 1)[1].split()[0]) if lines else -1
+
+
+def start_publisher(env) -> NodeProcess:
+    return NodeProcess([sys.executable, '-c', PUBLISHER], env)
+
+
+@pytest.fixture(scope='module')
+def recording(tmp_path_factory):
+    """~2.5 s of the publisher recorded by `clover record` (started first), ended by SIGINT."""
+    path = tmp_path_factory.mktemp('rec') / 'run.mcap'
+    env = ros_env(ros_domain())
+    rec = NodeProcess(clover('record', str(path)), env)
+    pub = None
+    try:
+        try:
+            wait_until(lambda: recorded_count(rec) >= 0, 15, 'the recorder to start')
+            pub = start_publisher(env)      # appears after the recorder: discovered while running
+            wait_until(lambda: recorded_count(rec) > 0, 15, 'the recorder to get messages')
+        except AssertionError as exc:
+            raise AssertionError(f'{exc}\nrecorder: {rec.output()[-2000:]}\npublisher: '
+                                 f'{pub.output()[-2000:] if pub else ""}') from None
+        time.sleep(2.5)
+        code = rec.stop(signal.SIGINT)
+        output = rec.log_path.read_text(errors='replace')   # (output() needs the log open)
+        assert code == 0, output
+        return path, output
+    finally:
+        if pub is not None:
+            pub.stop()
+        rec.stop()
+
+
+def test_record_decodes_in_three_readers(recording):
+    path, output = recording
+    assert 'recorded' in output and 'msgs' in output, output
+    ours = decode_ours(path)
+    by_topic = {t: [m for tt, _, m in ours if tt == t] for t in TOPICS}
+    imu = [seq(IMU, m) for m in by_topic[IMU]]
+    assert len(imu) > 150 * 2, len(imu)                     # ~2.5 s of 150 Hz
+    assert path.read_bytes()[-8:] == b'\x89MCAP0\r\n'
+    assert imu == list(range(imu[0], imu[0] + len(imu))), 'IMU messages lost or reordered'
+    assert by_topic[EVENTS] and by_topic[REPORT]
+    log_times = [t for _, t, _ in ours]
+    assert log_times == sorted(log_times)
+    # publish time = header stamp for stamped messages
+    from clover_msgs_py.bag import read_messages
+    latency = []
+    for topic, _type, log_time, pub_time, msg in read_messages(path, topics=[IMU]):
+        stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+        assert pub_time == stamp
+        latency.append(log_time - stamp)
+    assert 0 <= min(latency) and statistics.median(latency) < 5e6 and max(latency) < 300e6
+    for decode in (decode_rosbags, decode_mcap_ros2):
+        other = decode(path)
+        assert len(other) == len(ours), decode.__name__
+        for (t1, l1, m1), (t2, l2, m2) in zip(ours, other):
+            assert (t1, l1) == (t2, l2), decode.__name__
+            assert same_content(t1, m1, m2), (decode.__name__, t1, m1, m2)
+    # the offered QoS is in the channel metadata (rosbag2's YAML, parsed by rosbags)
+    from rosbags.highlevel import AnyReader
+    with AnyReader([path]) as reader:
+        qos = {c.topic: c.ext.offered_qos_profiles for c in reader.connections}
+    assert qos[EVENTS][0].durability.name == 'TRANSIENT_LOCAL'
+    assert qos[IMU][0].reliability.name == 'RELIABLE'
+
+
+def test_sigkill_loses_at_most_one_chunk_interval(tmp_path):
+    path = tmp_path / 'killed.mcap'
+    env = ros_env(ros_domain())
+    interval = 0.5
+    pub = start_publisher(env)
+    rec = NodeProcess(clover('record', str(path), '--chunk-interval', str(interval)), env)
+    try:
+        wait_until(lambda: recorded_count(rec) > 0, 15, 'the recorder to write messages')
+        time.sleep(1.7)
+        killed_at = time.time_ns()
+        rec.proc.send_signal(signal.SIGKILL)
+        rec.proc.wait(timeout=5)
+    finally:
+        rec.stop()
+        pub.stop()
+    ours = decode_ours(path, strict=False)
+    assert len(ours) > 150, len(ours)
+    loss = (killed_at - max(t for _, t, _ in ours)) / 1e9
+    print(f'SIGKILL with --chunk-interval {interval}: last message {loss * 1000:.0f} ms '
+          'before the kill')
+    assert loss < interval + 0.15, loss
+    imu = [seq(IMU, m) for t, _, m in ours if t == IMU]
+    assert imu == list(range(imu[0], imu[0] + len(imu)))
+    if path.read_bytes()[-8:] == b'\x89MCAP0\r\n':
+        assert len(decode_ours(path)) == len(ours)          # complete: no error at the end
+        assert len(decode_rosbags(path)) == len(ours)
+        assert len(decode_mcap_ros2(path)) == len(ours)
+    else:   # killed inside a checkpoint (a few ms of each interval): no footer yet
+        print('killed during a checkpoint: file has no footer')
+        assert len(decode_mcap_ros2(path, seekable=False)) == len(ours)
+
+
+def _replay_and_measure(path: Path, rate: float, extra: tuple[str, ...] = ()):
+    domain = ros_domain()
+    env = ros_env(domain)
+    got: list[tuple[str, int, bytes]] = []
+    with RosClient(domain, name='rr_listener') as client:
+        from diagnostic_msgs.msg import DiagnosticStatus
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import Imu, TimeReference
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        for topic, cls in ((IMU, Imu), (EVENTS, TimeReference), (REPORT, DiagnosticStatus)):
+            client.node.create_subscription(
+                cls, topic, lambda data, _t=topic: got.append((_t, time.monotonic_ns(), data)),
+                qos, raw=True)
+        proc = subprocess.run(clover('replay', str(path), '--rate', str(rate),
+                                     '--wait-subscribers', '5', *extra),
+                              env=env, capture_output=True, text=True, timeout=30)
+        time.sleep(0.2)
+    return proc, got
+
+
+def _recorded_raw(path: Path, topics=TOPICS):
+    from clover_msgs_py import bag
+    stream = bag._open_reader(path)
+    try:
+        return [(c.topic, m.log_time, bytes(m.data)) for _, c, m in bag._iter_stream(stream, {})
+                if c.topic in topics]
+    finally:
+        stream.close()
+
+
+def _per_topic(items):
+    return {t: [(x, d) for tt, x, d in items if tt == t] for t in {t for t, _, _ in items}}
+
+
+@pytest.mark.parametrize('rate', [1.0, 2.0])
+def test_replay_reproduces_messages_and_timing(recording, rate):
+    path, _ = recording
+    proc, got = _replay_and_measure(path, rate)
+    assert proc.returncode == 0, proc.stderr
+    want = _recorded_raw(path)
+    # per topic: the same bytes in the same order (across topics, messages published within
+    # microseconds of each other may be delivered in either order)
+    got_t, want_t = _per_topic(got), _per_topic(want)
+    assert set(got_t) == set(want_t) == set(TOPICS)
+    for topic in TOPICS:
+        assert [d for _, d in got_t[topic]] == [d for _, d in want_t[topic]], topic
+    # timing: receive time vs recorded log time / rate, both relative to the first message
+    t0_got, t0_want = got[0][1], want[0][1]
+    offsets = [(g - t0_got) - (w - t0_want) / rate
+               for topic in TOPICS for (g, _), (w, _) in zip(got_t[topic], want_t[topic])]
+    base = statistics.median(offsets)
+    errors = sorted(abs(o - base) / 1e6 for o in offsets)
+    p50 = errors[len(errors) // 2]
+    p99 = errors[int(0.99 * (len(errors) - 1))]
+    span = (want[-1][1] - t0_want) / 1e9 / rate
+    print(f'replay rate {rate:g}: {len(got)} msgs over {span:.2f} s, timing error p50 '
+          f'{p50:.2f} ms, p99 {p99:.2f} ms, max {errors[-1]:.2f} ms (median offset '
+          f'{base / 1e6:.2f} ms)')
+    assert p99 < 5.0 and errors[-1] < 15.0, (p50, p99, errors[-1])
+
+
+def test_replay_topic_filter(recording):
+    path, _ = recording
+    proc, got = _replay_and_measure(path, 4.0, ('--topics', EVENTS, REPORT))
+    assert proc.returncode == 0, proc.stderr
+    got_t, want_t = _per_topic(got), _per_topic(_recorded_raw(path, (EVENTS, REPORT)))
+    assert set(got_t) == {EVENTS, REPORT}
+    for topic in (EVENTS, REPORT):
+        assert [d for _, d in got_t[topic]] == [d for _, d in want_t[topic]], topic
+
+
+def test_replay_errors_exit_2_and_publish_nothing(recording, tmp_path):
+    path, _ = recording
+    truncated = tmp_path / 'truncated.mcap'
+    data = path.read_bytes()
+    truncated.write_bytes(data[:len(data) // 2])
+    text = tmp_path / 'notes.mcap'
+    text.write_text('not a recording\n')
+    cases = {
+        'missing': [str(tmp_path / 'nope.mcap')],
+        'truncated': [str(truncated)],
+        'not mcap': [str(text)],
+        'unknown topic': [str(path), '--topics', '/clover/no/such/topic'],
+    }
+    domain = ros_domain()
+    env = ros_env(domain)
+    got: list = []
+    with RosClient(domain, name='rr_listener') as client:
+        from diagnostic_msgs.msg import DiagnosticStatus
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import Imu, TimeReference
+        qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
+        for topic, cls in ((IMU, Imu), (EVENTS, TimeReference), (REPORT, DiagnosticStatus)):
+            client.node.create_subscription(cls, topic, got.append, qos, raw=True)
+        procs = {name: subprocess.Popen(clover('replay', *args, '--delay', '0'), env=env,
+                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                 for name, args in cases.items()}
+        try:
+            results = {name: (p.wait(timeout=20), p.communicate()[1]) for name, p in procs.items()}
+        finally:
+            for p in procs.values():
+                if p.poll() is None:
+                    p.kill()
+                    p.wait()
+        time.sleep(0.5)
+    for name, (code, err) in results.items():
+        lines = err.strip().splitlines()
+        assert code == 2, (name, code, err)
+        assert len(lines) == 1 and lines[0].startswith('clover replay: error:'), (name, err)
+        assert 'Traceback' not in err
+    assert 'truncated' in results['truncated'][1] or 'corrupt' in results['truncated'][1]
+    assert 'not an MCAP' in results['not mcap'][1]
+    assert '/clover/no/such/topic' in results['unknown topic'][1]
+    assert got == [], 'a failing replay published messages'
+
+
+def test_recorder_in_process_library(tmp_path):
+    """start_recorder() on a caller's node (what `clover up --record` does), --topics subset."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from clover_bringup.recorder import start_recorder
+    domain = ros_domain()
+    env = ros_env(domain)
+    path = tmp_path / 'lib.mcap'
+    pub = start_publisher(env)
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain)
+    node = rclpy.create_node('rr_recorder', context=context)
+    statuses = []
+    try:
+        rec = start_recorder(node, path, ['clover/robot/events'], chunk_interval=0.2,
+                             on_status=statuses.append, status_interval=0.5)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        end = time.monotonic() + 2.5
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+        final = rec.close()
+    finally:
+        node.destroy_node()
+        context.try_shutdown()
+        pub.stop()
+    assert rec.topics == [EVENTS]
+    msgs = decode_ours(path)
+    assert msgs and {t for t, _, _ in msgs} == {EVENTS}
+    assert final.messages == len(msgs) and final.bytes > 0
+    assert statuses and statuses[-1].messages <= final.messages
