@@ -154,7 +154,7 @@ class ClockSync:
                 hi = lo
             mids.append((lo + hi) / 2)
             centres.append(t_ex[k_ex == k].mean())
-        mids = np.array(mids) + self._asymmetry_ns
+        mids = np.array(mids) - self._asymmetry_ns / 2   # mid = theta + (down_min - up_min) / 2
         centres = np.array(centres)
         if len(keys) >= 3:
             slope, offset = np.polyfit(centres, mids, 1)

@@ -20,7 +20,7 @@ from sensor_msgs.msg import Imu, MagneticField, Temperature, TimeReference
 from std_srvs.srv import SetBool, Trigger
 
 from clover_msgs_py.contract import names, qos
-from clover_msgs_py.contract.convert import (ImuNoise, imu_messages, mag_message, robot_event_message,
+from clover_msgs_py.contract.convert import (ImuConverter, ImuNoise, mag_message, robot_event_message,
                                              temperature_message, time_from_ns)
 from clover_msgs_py.protocol import (ArmCmd, DisarmCmd, EstopCmd, Event, ImuAux, ImuSample, ReelStop,
                                      ReelWind, Result, RobotState, Status, StreamConfig, StreamField)
@@ -54,6 +54,7 @@ class DriverNode(Node):
         self.config = DriverConfig(**{n: self.get_parameter(n).value for n in DriverConfig.names()})
         self.noise = ImuNoise(self.config.linear_acceleration_stddev, self.config.angular_velocity_stddev,
                               self.config.orientation_stddev, self.config.magnetic_field_stddev)
+        self._imu_converter = ImuConverter(self.config.frame_id, self.noise)
         self._pub_raw = self.create_publisher(Imu, names.IMU_DATA_RAW, qos.SENSOR_PUB)
         self._pub_data = self.create_publisher(Imu, names.IMU_DATA, qos.SENSOR_PUB)
         self._pub_mag = self.create_publisher(MagneticField, names.IMU_MAG, qos.SENSOR_PUB)
@@ -76,7 +77,7 @@ class DriverNode(Node):
     # ---- LinkListener (called on the link's I/O thread) ---------------------------------
 
     def on_imu(self, sample: ImuSample, stamp_ns: int) -> None:
-        raw, data = imu_messages(sample, stamp_ns, self.config.frame_id, self.noise)
+        raw, data = self._imu_converter(sample, stamp_ns)
         self._pub_raw.publish(raw)
         self._pub_data.publish(data)
 

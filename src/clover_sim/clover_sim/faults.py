@@ -23,7 +23,7 @@ class FaultConfig:
     """What to inject; rates per byte (drop) and per bit (flip), times in s of simulation time."""
     drop_rate: float = 0.0
     flip_rate: float = 0.0
-    latency: float = 0.0             # s added to every byte robot -> PC
+    latency: float = 0.0             # s added to every byte, both directions (SPP: 0.025-0.040)
     burst: int = 0                   # bytes: deliver in bursts of this size (SPP ~230), 0 = off
     burst_timeout: float = 0.020     # s: a partial burst leaves after this long
     link_drop_after: float | None = None   # s: close the link (pty/socket) after this long
@@ -116,7 +116,7 @@ class Injector:
 
 @dataclass
 class Delivery:
-    """Latency and bursty release of robot -> PC bytes (SPP module buffering), sim time in s."""
+    """Latency and bursty release of the bytes of one direction (SPP module buffering), sim time in s."""
     latency: float = 0.0
     burst: int = 0
     burst_timeout: float = 0.020

@@ -59,6 +59,8 @@ class SimServer:
                                faults.flip_rate if faults.direction in ('rx', 'both') else 0.0,
                                faults.seed + 1)
         self.delivery = Delivery(faults.latency, faults.burst, faults.burst_timeout)
+        # PC -> robot bytes see the same SPP latency; the few bytes the PC sends are not burst
+        self.rx_delivery = Delivery(faults.latency)
         self._commands: queue.Queue[str] = queue.Queue()
         self._stop = False
         self.link_drops = 0
@@ -130,7 +132,7 @@ class SimServer:
         if t >= self._next_drop:
             self.transport.drop()
             self.link_drops += 1
-            self.link_lost_bytes += self.delivery.clear()
+            self.link_lost_bytes += self.delivery.clear() + self.rx_delivery.clear()
             self._link_up_at = t + self.faults.link_down
             n = self.faults.link_drop_count
             self._next_drop = (self.faults.link_drop_after * (self.link_drops + 1)
@@ -199,7 +201,10 @@ class SimServer:
                 data = self.transport.read()
                 if data:
                     data = self.rx_inj.damage(data) if self.rx_inj.active else data
-                    out += self.fw.feed(data, t)
+                    self.rx_delivery.push(data, t)
+                arrived = self.rx_delivery.pop(t)
+                if arrived:
+                    out += self.fw.feed(arrived, t)
                 out += self.fw.step(t)
                 self._emit(out, t)
                 self.fw.tx_overflows = self.transport.tx_overflows
@@ -226,7 +231,8 @@ class SimServer:
                     self.write_truth()
                 if time.monotonic() - self._truth_written > self.config.truth_every:
                     self.write_truth()
-                due = min(self.fw.next_due(), self.delivery.next_due(), self._next_drop,
+                due = min(self.fw.next_due(), self.delivery.next_due(), self.rx_delivery.next_due(),
+                          self._next_drop,
                           self._reboot_at, self._redock_at,
                           self._link_up_at if self._link_up_at is not None else math.inf)
                 if self.faults.latency == 0 and not self.faults.burst:

@@ -39,7 +39,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument('--flip-rate', metavar='R', type=float, default=0.0, help='per bit')
     p.add_argument('--fault-direction', choices=DIRECTIONS, default='tx',
                    help='where drops/flips apply: tx = robot->PC (default), rx, both')
-    p.add_argument('--latency', metavar='S', type=float, default=0.0)
+    p.add_argument('--latency', metavar='S', type=float, default=0.0, help='link latency, both directions')
     p.add_argument('--burst', metavar='BYTES', type=int, default=0, help='SPP-like bursts (230)')
     p.add_argument('--link-drop-after', metavar='S', type=float)
     p.add_argument('--link-drop-count', metavar='N', type=int, default=1)

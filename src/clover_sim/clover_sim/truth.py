@@ -36,10 +36,10 @@ class JumpTruth:
     mass: float              # kg, whole robot
 
     def report(self) -> JumpReport:
-        """The contract's JumpReport carrying the true values."""
+        """The contract's JumpReport carrying the true values (E_K, E_P per dyad, as the contract says)."""
         return JumpReport(t_release=self.t_release, t_takeoff=self.t_takeoff,
                           t_landing=self.t_landing, flight_time=self.flight_time, v0=self.v0,
-                          apex=self.apex, E_K=self.E_K, E_P=self.E_P, efficiency=self.efficiency,
+                          apex=self.apex, E_K=self.E_K_dyad, E_P=self.E_P_dyad, efficiency=self.efficiency,
                           flags=(), confidence=1.0, index=self.index)
 
     def key_values(self) -> list[tuple[str, str]]:

@@ -13,6 +13,7 @@ from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from sensor_msgs.msg import Imu, MagneticField, Temperature, TimeReference
 
 from ..protocol import Event, EventKind, ImuAux, ImuSample
+from ..protocol.scaling import ACCEL_LSB_PER_MPS2, GYRO_LSB_PER_RADPS, QUAT_LSB_PER_UNIT
 from . import names
 from .report import JumpReport, SessionStats
 
@@ -45,32 +46,51 @@ def _diag(stddev: float) -> list[float]:
 _NOT_REPORTED = [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
 
 
-def imu_messages(sample: ImuSample, stamp_ns: int, frame_id: str, noise: ImuNoise) -> tuple[Imu, Imu]:
-    """(imu/data_raw, imu/data) for one sample; data has the orientation when it is reported."""
-    stamp = time_from_ns(stamp_ns)
-    raw = Imu()
-    raw.header.stamp = stamp
-    raw.header.frame_id = frame_id
-    raw.angular_velocity.x, raw.angular_velocity.y, raw.angular_velocity.z = sample.angular_velocity
-    ax, ay, az = sample.linear_acceleration
-    raw.linear_acceleration.x, raw.linear_acceleration.y, raw.linear_acceleration.z = ax, ay, az
-    raw.angular_velocity_covariance = _diag(noise.angular_velocity_stddev)
-    raw.linear_acceleration_covariance = _diag(noise.linear_acceleration_stddev)
-    raw.orientation_covariance = list(_NOT_REPORTED)
+class ImuConverter:
+    """Builds imu/data_raw and imu/data messages for one frame id and noise, on the 150 Hz path.
 
-    data = Imu()
-    data.header = raw.header
-    data.angular_velocity = raw.angular_velocity
-    data.linear_acceleration = raw.linear_acceleration
-    data.angular_velocity_covariance = raw.angular_velocity_covariance
-    data.linear_acceleration_covariance = raw.linear_acceleration_covariance
-    if sample.qw or sample.qx or sample.qy or sample.qz:
-        w, x, y, z = sample.quaternion
-        data.orientation.w, data.orientation.x, data.orientation.y, data.orientation.z = w, x, y, z
-        data.orientation_covariance = _diag(noise.orientation_stddev)
-    else:
-        data.orientation_covariance = list(_NOT_REPORTED)
-    return raw, data
+    Covariances and frame id are set once; each call fills two message objects it owns and
+    returns them, so publish them (publishing copies) before the next call.
+    """
+
+    def __init__(self, frame_id: str, noise: ImuNoise) -> None:
+        self.raw = Imu()
+        self.raw.header.frame_id = frame_id
+        self.raw.angular_velocity_covariance = _diag(noise.angular_velocity_stddev)
+        self.raw.linear_acceleration_covariance = _diag(noise.linear_acceleration_stddev)
+        self.raw.orientation_covariance = list(_NOT_REPORTED)
+        self.data = Imu()
+        self.data.header.frame_id = frame_id
+        self.data.angular_velocity_covariance = self.raw.angular_velocity_covariance
+        self.data.linear_acceleration_covariance = self.raw.linear_acceleration_covariance
+        self._orientation_cov = _diag(noise.orientation_stddev)
+        self._has_orientation: bool | None = None
+
+    def __call__(self, sample: ImuSample, stamp_ns: int) -> tuple[Imu, Imu]:
+        raw, data = self.raw, self.data
+        sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+        for msg in (raw, data):
+            stamp = msg.header.stamp
+            stamp.sec, stamp.nanosec = sec, nanosec
+            av, la = msg.angular_velocity, msg.linear_acceleration
+            av.x, av.y, av.z = sample.gx / GYRO_LSB_PER_RADPS, sample.gy / GYRO_LSB_PER_RADPS, sample.gz / GYRO_LSB_PER_RADPS
+            la.x, la.y, la.z = sample.ax / ACCEL_LSB_PER_MPS2, sample.ay / ACCEL_LSB_PER_MPS2, sample.az / ACCEL_LSB_PER_MPS2
+        reported = bool(sample.qw or sample.qx or sample.qy or sample.qz)
+        if reported:
+            o = data.orientation
+            o.w, o.x, o.y, o.z = (sample.qw / QUAT_LSB_PER_UNIT, sample.qx / QUAT_LSB_PER_UNIT,
+                                  sample.qy / QUAT_LSB_PER_UNIT, sample.qz / QUAT_LSB_PER_UNIT)
+        if reported is not self._has_orientation:
+            data.orientation_covariance = self._orientation_cov if reported else list(_NOT_REPORTED)
+            if not reported:
+                data.orientation.w = data.orientation.x = data.orientation.y = data.orientation.z = 0.0
+            self._has_orientation = reported
+        return raw, data
+
+
+def imu_messages(sample: ImuSample, stamp_ns: int, frame_id: str, noise: ImuNoise) -> tuple[Imu, Imu]:
+    """(imu/data_raw, imu/data) for one sample, as new messages (ImuConverter for streams)."""
+    return ImuConverter(frame_id, noise)(sample, stamp_ns)
 
 
 def mag_message(aux: ImuAux, stamp_ns: int, frame_id: str, noise: ImuNoise) -> MagneticField:

@@ -1,0 +1,200 @@
+"""Driver throughput and latency: pty -> clover_driver (its own process) -> subscriber (this one).
+
+A firehose peer in this process plays the robot on a pty: it answers the handshake, ACKs, echoes
+heartbeats and writes IMU frames stamped with this machine's clock (MCU clock = PC clock, so the
+driver's stamp is the frame's write time to within the clock sync's error, ~0.1 ms on a pty).
+1. Latency at 150 Hz: subscriber receive time minus stamp, p50/p99 (target p99 <= 3 ms).
+2. Throughput: N frames written as fast as the pty takes them; frames/s that reach the subscriber,
+   and loss. The same stream is then read by a bare pyserial read + Deframer loop in another
+   process; ratio driver / bare (targets: >= 0.5 and >= 1500 frames/s with no loss).
+Run: .venv/bin/python bench/driver.py   (uses LOCALHOST discovery and a private domain)
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import threading
+import time
+import tty
+
+os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+os.environ.setdefault('ROS_DOMAIN_ID', '91')
+
+import numpy as np  # noqa: E402
+
+from clover_msgs_py.protocol import (PROTOCOL_VERSION, Ack, Deframer, Heartbeat, Hello,  # noqa: E402
+                                     HelloReply, ImuSample, Result, TimeEcho, encode, is_command)
+
+N_THROUGHPUT = 20_000
+
+
+class Firehose:
+    """The robot side of a pty: protocol duties on a thread, IMU frames on demand."""
+
+    def __init__(self) -> None:
+        self.master, slave = os.openpty()
+        tty.setraw(slave)
+        self.path = os.ttyname(slave)
+        self._slave = slave
+        self._seq = 0
+        self._lock = threading.Lock()
+        self._stop = False
+        threading.Thread(target=self._serve, daemon=True).start()
+
+    def _write(self, msg) -> None:
+        with self._lock:
+            os.write(self.master, encode(msg, self._seq))
+            self._seq = (self._seq + 1) & 0xFF
+
+    def _serve(self) -> None:
+        d = Deframer()
+        while not self._stop:
+            try:
+                data = os.read(self.master, 4096)
+            except OSError:
+                return
+            for f in d.feed(data):
+                m = f.message
+                now_us = (time.time_ns() // 1000) & 0xFFFFFFFF
+                if isinstance(m, Hello):
+                    self._write(HelloReply(PROTOCOL_VERSION, 1, 0, 0, 0xB0B, now_us, 1))
+                elif isinstance(m, Heartbeat):
+                    self._write(TimeEcho(m.pc_time_ns, now_us, now_us))
+                elif is_command(m):
+                    self._write(Ack(int(m.TYPE), m.cmd_id, int(Result.OK)))
+
+    def imu(self, k: int) -> ImuSample:
+        t_us = (time.time_ns() // 1000) & 0xFFFFFFFF
+        return ImuSample(t_us, 16384, 0, 0, 0, k % 7, 0, 0, 0, 0, 981, 0)
+
+    def stream(self, rate: float, seconds: float) -> None:
+        t0 = time.perf_counter()
+        for k in range(int(rate * seconds)):
+            while time.perf_counter() < t0 + k / rate:
+                time.sleep(0.0002)
+            self._write(self.imu(k))
+
+    def burst(self, n: int) -> float:
+        """Write n frames back to back (the pty blocks when its reader lags); returns start time."""
+        t0 = time.monotonic()
+        for k in range(n):
+            self._write(self.imu(k))
+        return t0
+
+    def close(self) -> None:
+        self._stop = True
+        os.close(self.master)
+        os.close(self._slave)
+
+
+SUBSCRIBER = r'''
+import json, sys, threading, time
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Imu
+rclpy.init()
+node = Node('bench_sub', namespace='clover')
+got = []
+node.create_subscription(Imu, 'imu/data_raw',
+                         lambda m: got.append((time.time_ns(), m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)),
+                         QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE))
+threading.Thread(target=lambda: [rclpy.spin_once(node, timeout_sec=0.05) for _ in iter(int, 1)], daemon=True).start()
+print('ready', flush=True)
+for line in sys.stdin:                     # each line: 'dump' -> print what came since the last dump
+    batch, got[:] = list(got), []
+    print(json.dumps(batch), flush=True)
+'''
+
+
+class Subscriber:
+    """The subscriber process: `dump()` returns the (receive ns, stamp ns) pairs since the last dump."""
+
+    def __init__(self) -> None:
+        self.proc = subprocess.Popen([sys.executable, '-c', SUBSCRIBER], stdin=subprocess.PIPE,
+                                     stdout=subprocess.PIPE, text=True)
+        assert self.proc.stdout.readline().strip() == 'ready'
+
+    def dump(self) -> list[tuple[int, int]]:
+        self.proc.stdin.write('dump\n')
+        self.proc.stdin.flush()
+        return json.loads(self.proc.stdout.readline())
+
+    def close(self) -> None:
+        self.proc.kill()
+        self.proc.wait()
+
+
+BARE = r'''
+import sys, time, serial
+from clover_msgs_py.protocol import Deframer, ImuSample
+s = serial.Serial(sys.argv[1], timeout=0.01)
+d = Deframer(); n = 0; N = int(sys.argv[2]); print('ready', flush=True)
+first = None
+while n < N:
+    data = s.read(s.in_waiting or 1)
+    if data:
+        for f in d.feed(data):
+            if isinstance(f.message, ImuSample):
+                n += 1
+print(time.monotonic(), flush=True)
+'''
+
+
+def bare_throughput(n: int) -> float:
+    fh = Firehose()
+    proc = subprocess.Popen([sys.executable, '-c', BARE, fh.path, str(n)], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == 'ready'
+    time.sleep(0.2)
+    t0 = fh.burst(n)
+    t_end = float(proc.stdout.readline())
+    proc.wait(10)
+    fh.close()
+    return n / (t_end - t0)
+
+
+def main() -> None:
+    fh = Firehose()
+    driver = subprocess.Popen([sys.executable, '-m', 'clover_driver.node', '--ros-args', '-p', f'port:={fh.path}',
+                               '--log-level', 'warn'], stdin=subprocess.DEVNULL)
+    sub = Subscriber()
+    try:
+        time.sleep(3.0)                           # handshake + discovery
+        fh.stream(150, 2.0)                       # warm-up: clock sync converges on a pty in ~1 s
+        sub.dump()
+        fh.stream(150, 10.0)
+        time.sleep(0.5)
+        got = sub.dump()
+        lat = np.array([r - s for r, s in got]) / 1e6
+        print(f'latency at 150 Hz, serial write -> subscriber ({len(got)} samples): '
+              f'p50 {np.percentile(lat, 50):.2f} ms, p99 {np.percentile(lat, 99):.2f} ms, '
+              f'max {lat.max():.2f} ms (target p99 <= 3 ms)')
+        t0_wall = time.time_ns()
+        fh.burst(N_THROUGHPUT)
+        got = []
+        deadline = time.monotonic() + 60
+        while len(got) < N_THROUGHPUT and time.monotonic() < deadline:
+            time.sleep(0.5)
+            batch = sub.dump()
+            got += batch
+            if not batch and got:
+                break                             # nothing more is coming
+        t_last = max(r for r, _ in got)
+        driver_rate = len(got) / ((t_last - t0_wall) / 1e9)
+        loss = N_THROUGHPUT - len(got)
+    finally:
+        sub.close()
+        driver.terminate()
+        driver.wait(10)
+        fh.close()
+    bare_rate = bare_throughput(N_THROUGHPUT)
+    print(f'throughput, {N_THROUGHPUT} IMU frames back to back: driver -> subscriber {driver_rate:,.0f} frames/s '
+          f'(lost {loss}), bare pyserial read + Deframer {bare_rate:,.0f} frames/s')
+    print(f'ratio driver / bare: {driver_rate / bare_rate:.2f} (target >= 0.5); '
+          f'driver {driver_rate:,.0f} frames/s (target >= 1500, no loss: {"yes" if loss == 0 else "NO"})')
+
+
+if __name__ == '__main__':
+    main()
