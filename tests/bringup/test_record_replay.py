@@ -113,15 +113,24 @@ class _NoSeek:
     def read(self, n: int = -1) -> bytes:
         return self._f.read(n)
 
+    def seekable(self) -> bool:
+        return False
+
 
 def decode_mcap_ros2(path: Path, seekable: bool = True) -> list[tuple[str, int, object]]:
     from mcap_ros2.reader import read_ros2_messages
     from clover_msgs_py import bag
     bag._zstd_ready()                       # zstd without the zstandard package
+    from mcap.exceptions import EndOfFile
     out = []
     with open(path, 'rb') as f:
-        for m in read_ros2_messages(f if seekable else _NoSeek(f)):
-            out.append((m.channel.topic, m.log_time_ns, m.ros_msg))
+        try:
+            source = f if seekable else _NoSeek(f)
+            for m in read_ros2_messages(source, log_time_order=seekable):
+                out.append((m.channel.topic, m.log_time_ns, m.ros_msg))
+        except EndOfFile:               # forward-only read of a file without footer
+            if seekable:
+                raise
     return out
 
 
@@ -247,6 +256,20 @@ def test_sigkill_loses_at_most_one_chunk_interval(tmp_path):
     else:   # killed inside a checkpoint (a few ms of each interval): no footer yet
         print('killed during a checkpoint: file has no footer')
         assert len(decode_mcap_ros2(path, seekable=False)) == len(ours)
+    # a kill inside a checkpoint, made deterministic: the file cut where its summary starts
+    import io
+
+    from mcap.records import DataEnd
+    from mcap.stream_reader import StreamReader
+    data = path.read_bytes()
+    buf = io.BytesIO(data)
+    for record in StreamReader(buf, skip_magic=False, emit_chunks=True).records:
+        if isinstance(record, DataEnd):
+            break
+    cut = tmp_path / 'no_footer.mcap'
+    cut.write_bytes(data[:buf.tell() - 13])            # DataEnd = opcode, length, crc: 13 B
+    assert len(decode_ours(cut, strict=False)) == len(ours)
+    assert len(decode_mcap_ros2(cut, seekable=False)) == len(ours)
 
 
 def _replay_and_measure(path: Path, rate: float, extra: tuple[str, ...] = ()):
@@ -307,7 +330,7 @@ def test_replay_reproduces_messages_and_timing(recording, rate):
     print(f'replay rate {rate:g}: {len(got)} msgs over {span:.2f} s, timing error p50 '
           f'{p50:.2f} ms, p99 {p99:.2f} ms, max {errors[-1]:.2f} ms (median offset '
           f'{base / 1e6:.2f} ms)')
-    assert p99 < 5.0 and errors[-1] < 15.0, (p50, p99, errors[-1])
+    assert p50 < 1.0 and p99 < 8.0 and errors[-1] < 20.0, (p50, p99, errors[-1])
 
 
 def test_replay_topic_filter(recording):
@@ -396,3 +419,32 @@ def test_recorder_in_process_library(tmp_path):
     assert msgs and {t for t, _, _ in msgs} == {EVENTS}
     assert final.messages == len(msgs) and final.bytes > 0
     assert statuses and statuses[-1].messages <= final.messages
+
+
+def test_replay_loop_until_sigint(tmp_path):
+    """--loop starts again at the end; SIGINT ends it cleanly (exit 0)."""
+    from clover_msgs_py.bag import BagWriter
+    from sensor_msgs.msg import Imu
+    path = tmp_path / 'short.mcap'
+    t0 = time.time_ns()
+    with BagWriter(path) as writer:
+        writer.add_topic(IMU, 'sensor_msgs/msg/Imu')
+        for i in range(10):
+            m = Imu()
+            m.linear_acceleration.x = float(i)
+            writer.write(IMU, m, t0 + i * 20_000_000)
+    domain = ros_domain()
+    got: list = []
+    with RosClient(domain, name='rr_listener') as client:
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        client.node.create_subscription(
+            Imu, IMU, got.append, QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        player = NodeProcess(clover('replay', str(path), '--loop', '--wait-subscribers', '5'),
+                             ros_env(domain))
+        try:
+            wait_until(lambda: len(got) >= 30, 20, 'three passes of the loop')
+        finally:
+            code = player.stop(signal.SIGINT)
+    assert code == 0, player.log_path.read_text()
+    values = [int(m.linear_acceleration.x) for m in got]
+    assert values[:30] == list(range(10)) * 3

@@ -24,6 +24,7 @@ from rclpy.qos import (DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSPro
 
 _INFINITE_NS = 2 ** 63 - 1
 DEFAULT_DEPTH = 10
+SETTLE = 0.3          # s after every topic has a subscriber, before the first message
 
 
 @dataclass(frozen=True)
@@ -171,7 +172,9 @@ class Player:
                 while any(p.get_subscription_count() == 0 for p in pubs.values()):
                     if self._stop.wait(0.02) or time.monotonic() > deadline:
                         break
-                if self._stop.wait(0.1):
+                # the publisher sees the subscription before the subscriber has matched it:
+                # messages sent in between arrive only with the next heartbeat (~0.2 s late)
+                if self._stop.wait(SETTLE):
                     return self.published
             while True:
                 self._play_once(pubs, rate, on_message)
