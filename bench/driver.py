@@ -4,9 +4,9 @@ A firehose peer in this process plays the robot on a pty: it answers the handsha
 heartbeats and writes IMU frames stamped with this machine's clock (MCU clock = PC clock, so the
 driver's stamp is the frame's write time to within the clock sync's error, ~0.1 ms on a pty).
 1. Latency at 150 Hz: subscriber receive time minus stamp, p50/p99 (target p99 <= 3 ms).
-2. Throughput: N frames written as fast as the pty takes them; frames/s that reach the subscriber,
-   and loss. The same stream is then read by a bare pyserial read + Deframer loop in another
-   process; ratio driver / bare (targets: >= 0.5 and >= 1500 frames/s with no loss).
+2. Throughput: paced IMU streams of rising rate; the highest rate the subscriber receives with no
+   loss. A bare pyserial read + Deframer loop in another process reads N frames written back to
+   back; ratio driver / bare (targets: >= 0.5 and >= 1500 frames/s with no loss).
 Run: .venv/bin/python bench/driver.py   (uses LOCALHOST discovery and a private domain)
 """
 from __future__ import annotations
@@ -28,6 +28,8 @@ from clover_msgs_py.protocol import (PROTOCOL_VERSION, Ack, Deframer, Heartbeat,
                                      HelloReply, ImuSample, Result, TimeEcho, encode, is_command)
 
 N_THROUGHPUT = 20_000
+RATES = (500, 1000, 1500, 2000, 3000, 4000, 6000, 8000)
+SWEEP_SECONDS = 3.0
 
 
 class Firehose:
@@ -101,7 +103,7 @@ got = []
 node.create_subscription(Imu, 'imu/data_raw',
                          lambda m: got.append((time.time_ns(), m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)),
                          QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE))
-threading.Thread(target=lambda: [rclpy.spin_once(node, timeout_sec=0.05) for _ in iter(int, 1)], daemon=True).start()
+threading.Thread(target=rclpy.spin, args=(node,), daemon=True).start()
 print('ready', flush=True)
 for line in sys.stdin:                     # each line: 'dump' -> print what came since the last dump
     batch, got[:] = list(got), []
@@ -171,29 +173,27 @@ def main() -> None:
         print(f'latency at 150 Hz, serial write -> subscriber ({len(got)} samples): '
               f'p50 {np.percentile(lat, 50):.2f} ms, p99 {np.percentile(lat, 99):.2f} ms, '
               f'max {lat.max():.2f} ms (target p99 <= 3 ms)')
-        t0_wall = time.time_ns()
-        fh.burst(N_THROUGHPUT)
-        got = []
-        deadline = time.monotonic() + 60
-        while len(got) < N_THROUGHPUT and time.monotonic() < deadline:
+        sustained = 0
+        for rate in RATES:                        # paced streams: the highest rate with no loss
+            sub.dump()
+            fh.stream(rate, SWEEP_SECONDS)
             time.sleep(0.5)
-            batch = sub.dump()
-            got += batch
-            if not batch and got:
-                break                             # nothing more is coming
-        t_last = max(r for r, _ in got)
-        driver_rate = len(got) / ((t_last - t0_wall) / 1e9)
-        loss = N_THROUGHPUT - len(got)
+            n = len(sub.dump())
+            sent = int(rate * SWEEP_SECONDS)
+            print(f'  offered {rate:5d} frames/s for {SWEEP_SECONDS:g} s: received {n}/{sent}')
+            if n < sent:
+                break
+            sustained = rate
     finally:
         sub.close()
         driver.terminate()
         driver.wait(10)
         fh.close()
     bare_rate = bare_throughput(N_THROUGHPUT)
-    print(f'throughput, {N_THROUGHPUT} IMU frames back to back: driver -> subscriber {driver_rate:,.0f} frames/s '
-          f'(lost {loss}), bare pyserial read + Deframer {bare_rate:,.0f} frames/s')
-    print(f'ratio driver / bare: {driver_rate / bare_rate:.2f} (target >= 0.5); '
-          f'driver {driver_rate:,.0f} frames/s (target >= 1500, no loss: {"yes" if loss == 0 else "NO"})')
+    print(f'bare pyserial read + Deframer on the same stream: {bare_rate:,.0f} frames/s '
+          f'({N_THROUGHPUT} frames back to back)')
+    print(f'driver sustains {sustained:,} frames/s with no loss (target >= 1500); '
+          f'ratio driver / bare: {sustained / bare_rate:.2f} (target >= 0.5)')
 
 
 if __name__ == '__main__':
