@@ -63,6 +63,20 @@ def test_jump_matches_truth_and_the_recording(tmp_path):
     for key in ('t_release', 't_takeoff', 't_landing', 'flight_time', 'v0', 'efficiency'):
         assert offline[0][key] == pytest.approx(live[key], abs=1e-6), key
 
+    # replay the recording into a fresh analysis node (another domain): it re-derives the report
+    replay_domain = ros_domain()
+    with NodeProcess.python('clover_analysis.node', env=ros_env(replay_domain)) as analysis, \
+            RosClient(replay_domain) as ros:
+        reports = ros.collect(DiagnosticStatus, 'jump/report', qos.EVENTS)
+        time.sleep(2.0)                                        # the node is up and subscribed
+        r = clover(replay_domain, 'replay', str(recordings[0]), '--topics', '/clover/imu/data_raw',
+                   '--rate', '2')
+        assert r.returncode == 0, r.stderr
+        wait_until(lambda: reports, 15, 'jump/report from the replay: ' + analysis.output()[-1000:])
+        replayed = jump_report_from_status(reports[-1]).to_dict()
+    for key in ('t_release', 't_takeoff', 't_landing', 'flight_time', 'v0', 'efficiency'):
+        assert replayed[key] == pytest.approx(live[key], abs=1e-6), key
+
 
 def test_operator_errors_on_a_live_virtual_robot():
     domain = ros_domain()

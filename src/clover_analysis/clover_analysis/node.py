@@ -26,7 +26,7 @@ THRESHOLDS = ('freefall_g', 'min_flight', 'max_flight', 'push_g', 'min_push', 't
 
 
 class AnalysisNode(Node):
-    """Subscribes imu/data_raw (SENSOR_SUB), publishes events, reports and session statistics."""
+    """Subscribes imu/data_raw (best effort, SENSOR_SUB_LOSSLESS), publishes events, reports and session statistics."""
 
     def __init__(self) -> None:
         super().__init__(names.ANALYSIS_NODE, namespace=names.NAMESPACE)
@@ -42,7 +42,7 @@ class AnalysisNode(Node):
         self.pub_report = self.create_publisher(DiagnosticStatus, names.JUMP_REPORT, qos.EVENTS)
         self.pub_eff = self.create_publisher(Float64, names.JUMP_EFFICIENCY, qos.EVENTS)
         self.pub_session = self.create_publisher(DiagnosticStatus, names.JUMP_SESSION, qos.EVENTS)
-        self.create_subscription(Imu, names.IMU_DATA_RAW, self._on_imu, qos.SENSOR_SUB)
+        self.create_subscription(Imu, names.IMU_DATA_RAW, self._on_imu, qos.SENSOR_SUB_LOSSLESS)
         self.get_logger().info(f'analysing {self.resolve_topic_name(names.IMU_DATA_RAW)}')
 
     def _on_imu(self, msg: Imu) -> None:

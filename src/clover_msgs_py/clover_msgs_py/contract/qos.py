@@ -12,6 +12,12 @@ SENSOR_PUB = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
 SENSOR_SUB = qos_profile_sensor_data
+# best effort too, but a second of history: for consumers that must not lose a sample when their
+# executor stalls for a few tens of ms on a loaded machine (the jump analysis: one lost sample
+# at take-off or landing moves the flight time by a whole sample period)
+SENSOR_SUB_LOSSLESS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
+                                 reliability=ReliabilityPolicy.BEST_EFFORT,
+                                 durability=DurabilityPolicy.VOLATILE)
 EVENTS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20,
                     reliability=ReliabilityPolicy.RELIABLE,
                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
