@@ -1,8 +1,8 @@
 """Shared helpers for tests that run real ROS nodes: an in-process client and node processes.
 
 `ros_domain()` gives each test its own ROS_DOMAIN_ID (derived from the run's), so a node left
-over from one test can never answer another. `RosClient` is an rclpy node in its own Context,
-spun on a background thread. `NodeProcess` runs a node as a subprocess with its output in a file
+over from one test can never answer another. `RosClient` is the operator CLI's own client
+(clover_bringup.ros_client.OperatorClient) in the test's domain. `NodeProcess` runs a node as a subprocess with its output in a file
 and stops it with SIGINT (then SIGKILL) so that a failing test never leaves it running.
 """
 from __future__ import annotations
@@ -13,15 +13,11 @@ import signal
 import subprocess
 import sys
 import tempfile
-import threading
 import time
 from pathlib import Path
 from typing import Callable
 
-import rclpy
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
+from clover_bringup.ros_client import OperatorClient
 
 _domains = itertools.count()
 
@@ -82,59 +78,15 @@ class NodeProcess:
         self.stop()
 
 
-class RosClient:
-    """An in-process rclpy node in its own Context and domain, spun on a background thread."""
+class RosClient(OperatorClient):
+    """The operator CLI's client node, in a given domain, with the test suite's default waits."""
 
     def __init__(self, domain: int, name: str = 'test_client', namespace: str = 'clover') -> None:
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain)
-        self.node = Node(name, namespace=namespace, context=self.context)
-        self._executor = SingleThreadedExecutor(context=self.context)
-        self._executor.add_node(self.node)
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self) -> None:
-        while self.context.ok():
-            try:
-                self._executor.spin_once(timeout_sec=0.05)
-            except Exception:   # noqa: BLE001 - shutting down under the spinner
-                if not self.context.ok():
-                    return
-                raise
-
-    def collect(self, msg_type, topic: str, qos) -> list:
-        """Subscribe and return the list that received messages are appended to."""
-        got: list = []
-        self.node.create_subscription(msg_type, topic, got.append, qos)
-        return got
+        super().__init__(namespace, name, domain_id=domain)
 
     def call(self, srv_type, name: str, request=None, timeout: float = 10.0):
-        """Call a service (waiting for it to appear); the response, or TimeoutError."""
-        client = self.node.create_client(srv_type, name)
-        try:
-            if not client.wait_for_service(timeout_sec=timeout):
-                raise TimeoutError(f'service {name} did not appear')
-            future = client.call_async(request if request is not None else srv_type.Request())
-            deadline = time.monotonic() + timeout
-            while not future.done():
-                if time.monotonic() > deadline:
-                    raise TimeoutError(f'service {name} did not answer')
-                time.sleep(0.005)
-            return future.result()
-        finally:
-            self.node.destroy_client(client)
-
-    def close(self) -> None:
-        self.context.try_shutdown()
-        self._thread.join(timeout=5)
-        self.node.destroy_node()
-
-    def __enter__(self) -> 'RosClient':
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
+        """Call a service, waiting up to `timeout` for it to appear and again for the answer."""
+        return super().call(srv_type, name, request, timeout=timeout, wait=timeout)
 
 
 def wait_until(pred: Callable[[], bool], timeout: float, what: str, step: float = 0.02) -> None:

@@ -35,10 +35,11 @@ class UnknownTopic(InputError):
 class OperatorClient:
     """One rclpy node in its own context, spun in the background; use as a context manager."""
 
-    def __init__(self, namespace: str = names.NAMESPACE, name: str = 'clover_cli') -> None:
+    def __init__(self, namespace: str = names.NAMESPACE, name: str = 'clover_cli',
+                 domain_id: int | None = None) -> None:
         self.namespace = namespace
         self.context = Context()
-        rclpy.init(context=self.context)
+        rclpy.init(context=self.context, domain_id=domain_id)
         self.node = Node(f'{name}_{threading.get_native_id()}', namespace=namespace, context=self.context)
         self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self.node)
