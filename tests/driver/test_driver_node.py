@@ -46,8 +46,8 @@ def test_imu_stream_units_frames_covariance_and_rate(domain):
     with SimProcess('--seed', '1') as sim, start_driver(
             sim.port, domain, 'linear_acceleration_stddev:=0.1', 'frame_id:=clover_imu') as drv, \
             RosClient(domain) as ros:
-        raw = ros.collect(Imu, 'imu/data_raw', qos.SENSOR_SUB)
-        data = ros.collect(Imu, 'imu/data', qos.SENSOR_SUB)
+        raw = ros.collect(Imu, 'imu/data_raw', qos.SENSOR_SUB_LOSSLESS)
+        data = ros.collect(Imu, 'imu/data', qos.SENSOR_SUB_LOSSLESS)
         mag = ros.collect(MagneticField, 'imu/mag', qos.SENSOR_SUB)
         temp = ros.collect(Temperature, 'imu/temperature', qos.SENSOR_SUB)
         wait_until(lambda: len(raw) > 20, 15, 'imu/data_raw: ' + drv.output()[-400:])
@@ -77,7 +77,7 @@ def test_stamps_track_true_sample_times_under_latency_and_drift(domain):
     with SimProcess('--seed', '2', '--latency', '0.03', '--burst', '230', '--clock-drift-ppm', '100',
                     '--clock-offset', '12.5') as sim, start_driver(sim.port, domain) as drv, \
             RosClient(domain) as ros:
-        raw = ros.collect(Imu, 'imu/data_raw', qos.SENSOR_SUB)
+        raw = ros.collect(Imu, 'imu/data_raw', qos.SENSOR_SUB_LOSSLESS)
         wait_until(lambda: len(raw) > 10, 15, 'imu/data_raw: ' + drv.output()[-400:])
         time.sleep(28)
         epoch = sim.truth()['epoch_time_ns']
@@ -111,7 +111,7 @@ def test_wind_release_and_jump_events_in_order(domain):
 
 def test_service_error_paths(domain):
     with SimProcess('--seed', '4') as sim, start_driver(sim.port, domain) as drv, RosClient(domain) as ros:
-        raw = ros.collect(Imu, 'imu/data_raw', qos.SENSOR_SUB)
+        raw = ros.collect(Imu, 'imu/data_raw', qos.SENSOR_SUB_LOSSLESS)
         wait_until(lambda: ros.call(Trigger, 'ping').success, 15, 'ping: ' + drv.output()[-400:])
         ping = ros.call(Trigger, 'ping')
         assert 'firmware 1.0.0' in ping.message and 'protocol 1' in ping.message
@@ -168,7 +168,7 @@ def test_link_drops_reconnect_within_two_seconds(domain, tmp_path):
     link = str(tmp_path / 'clover-pty')
     with SimProcess('--seed', '5', '--link-drop-after', '2', '--link-drop-count', '5', link=link) as sim, \
             start_driver(link, domain) as drv, RosClient(domain) as ros:
-        raw = ros.collect(Imu, 'imu/data_raw', qos.SENSOR_SUB)
+        raw = ros.collect(Imu, 'imu/data_raw', qos.SENSOR_SUB_LOSSLESS)
         diags = ros.collect(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         wait_until(lambda: sim.truth().get('injected', {}).get('link_drops', 0) >= 5, 40, 'five link drops')
         wait_until(lambda: diag_values(diags).get('reconnects') == '5', 10,
@@ -187,7 +187,7 @@ def test_corruption_is_rejected_and_counted_exactly(domain):
     """1e-3 bit flips and byte drops: every published sample is one the robot sent; counts agree."""
     with SimProcess('--seed', '6', '--flip-rate', '1e-3', '--drop-rate', '1e-3', '--tx-log') as sim, \
             start_driver(sim.port, domain) as drv, RosClient(domain) as ros:
-        raw = ros.collect(Imu, 'imu/data_raw', qos.SENSOR_SUB)
+        raw = ros.collect(Imu, 'imu/data_raw', qos.SENSOR_SUB_LOSSLESS)
         diags = ros.collect(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         wait_until(lambda: len(raw) > 150 * 8, 30, 'eight seconds of IMU: ' + drv.output()[-400:])
         sim.stop()

@@ -116,7 +116,7 @@ class OperatorClient:
         time.sleep(wait)
         return dict(self.node.get_topic_names_and_types())
 
-    def resolve_topic(self, topic: str, wait: float = 2.0) -> tuple[str, str]:
+    def resolve_topic(self, topic: str, wait: float = 5.0) -> tuple[str, str]:
         """(absolute name, type) of `topic` (absolute, or relative to the namespace)."""
         full = names.qualified(topic, self.namespace)
         deadline = time.monotonic() + wait
