@@ -3,6 +3,7 @@ stop them all (reverse order, SIGINT then SIGKILL) on Ctrl-C, SIGTERM or when on
 """
 from __future__ import annotations
 
+import ctypes
 import os
 import signal
 import subprocess
@@ -15,6 +16,7 @@ from typing import Callable, TextIO
 from clover_msgs_py.errors import OperationError
 
 STOP_GRACE = 6.0     # s a child gets to exit after SIGINT before SIGKILL
+PR_SET_PDEATHSIG = 1
 
 
 @dataclass
@@ -47,7 +49,7 @@ class Supervisor:
         child = Child(name, argv)
         child.proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                       stdin=subprocess.DEVNULL, env=self._env, text=True, bufsize=1,
-                                      start_new_session=True)   # Ctrl-C reaches us, we forward it
+                                      preexec_fn=_detach_but_die_with_parent)
         self.children.append(child)
         threading.Thread(target=self._pump, args=(child,), daemon=True).start()
         if ready is not None:
@@ -103,6 +105,17 @@ class Supervisor:
                 os.killpg(child.proc.pid, signal.SIGKILL)
                 child.proc.wait()
             self.say(f'{name} stopped (status {child.proc.returncode})')
+
+
+def _detach_but_die_with_parent() -> None:
+    """In the child: own session (a terminal's Ctrl-C reaches only the supervisor, which stops the
+    children in order), and SIGTERM when the supervisor dies, even by SIGKILL (Linux prctl)."""
+    os.setsid()
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError):
+        pass   # not Linux: the children outlive a killed supervisor, as with any shell
 
 
 class ChildFailed(OperationError):

@@ -161,7 +161,7 @@ class Heartbeat(Message):
 
 @_message(MsgType.ARM, 'H')
 class ArmCmd(Message):
-    """IDLE/LANDED -> ARMED; from FAULT, clears the latched faults (after DISARM)."""
+    """IDLE -> ARMED; from FAULT, clears the latched faults (after a DISARM)."""
     cmd_id: int
 
 
