@@ -1,0 +1,32 @@
+"""The pure cores (protocol, model, virtual-robot firmware, detector, link) import no rclpy."""
+import subprocess
+import sys
+
+PURE = ['clover_msgs_py.protocol', 'clover_msgs_py.contract.names', 'clover_msgs_py.contract.report',
+        'clover_sim.model', 'clover_sim.firmware', 'clover_sim.imu_synth', 'clover_sim.faults',
+        'clover_sim.server', 'clover_analysis.detector', 'clover_driver.clock',
+        'clover_driver.robot_link', 'clover_driver.health']
+
+PROBE = '''
+import sys
+class Block:
+    def find_spec(self, name, path=None, target=None):
+        if name == "rclpy" or name.startswith("rclpy."):
+            raise ImportError("rclpy imported by a pure core")
+sys.meta_path.insert(0, Block())
+import importlib
+for name in sys.argv[1:]:
+    importlib.import_module(name)
+print("ok")
+'''
+
+
+def test_pure_cores_import_without_rclpy():
+    r = subprocess.run([sys.executable, '-c', PROBE, *PURE], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and r.stdout.strip() == 'ok', r.stderr[-2000:]
+
+
+def test_the_probe_catches_an_rclpy_import():
+    r = subprocess.run([sys.executable, '-c', PROBE, 'clover_driver.node'], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode != 0 and 'rclpy imported by a pure core' in r.stderr
