@@ -294,12 +294,7 @@ def _replay_and_measure(path: Path, rate: float, extra: tuple[str, ...] = ()):
 
 def _recorded_raw(path: Path, topics=TOPICS):
     from clover_msgs_py import bag
-    stream = bag._open_reader(path)
-    try:
-        return [(c.topic, m.log_time, bytes(m.data)) for _, c, m in bag._iter_stream(stream, {})
-                if c.topic in topics]
-    finally:
-        stream.close()
+    return [(c.topic, m.log_time, bytes(m.data)) for _, c, m in bag.iter_raw(path) if c.topic in topics]
 
 
 def _per_topic(items):

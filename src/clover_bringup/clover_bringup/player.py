@@ -112,14 +112,10 @@ class Player:
 
     def _scan(self) -> dict[str, Channel]:
         """Read the whole file once (BagError on anything wrong), collecting its channels."""
-        stream = bag._open_reader(self.path)
         found: dict[int, tuple] = {}
         counts: dict[int, int] = {}
-        try:
-            for schema, channel, _ in bag._iter_stream(stream, found):
-                counts[channel.id] = counts.get(channel.id, 0) + 1
-        finally:
-            stream.close()
+        for schema, channel, _ in bag.iter_raw(self.path, found):
+            counts[channel.id] = counts.get(channel.id, 0) + 1
         out: dict[str, Channel] = {}
         for cid, (schema, channel) in sorted(found.items()):
             if schema is None or channel.message_encoding != 'cdr' or \
@@ -138,13 +134,9 @@ class Player:
 
     def _messages(self):
         """(topic, log_time_ns, cdr) in file order for the selected topics."""
-        stream = bag._open_reader(self.path)
-        try:
-            for _, channel, message in bag._iter_stream(stream, {}):
-                if channel.topic in self.channels:
-                    yield channel.topic, message.log_time, message.data
-        finally:
-            stream.close()
+        for _, channel, message in bag.iter_raw(self.path):
+            if channel.topic in self.channels:
+                yield channel.topic, message.log_time, message.data
 
     def stop(self) -> None:
         """Make a running play() return (from another thread or a signal handler)."""

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable
 
-from clover_msgs_py.bag import BagError, BagWriter, message_class
+from clover_msgs_py.bag import BagError, CheckpointedBagWriter, message_class
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 # Not recorded unless asked for by name: every node's own parameter/log traffic.
@@ -39,57 +39,6 @@ class RecorderStatus:
     bytes: int              # CDR payload bytes written
     duration: float         # seconds since the recorder started
     topics: int             # topics subscribed
-
-
-class _CheckpointBagWriter(BagWriter):
-    """BagWriter whose file is a complete MCAP (summary, footer) after every checkpoint.
-
-    A checkpoint closes the open chunk, then writes the summary + footer after it; the next
-    checkpoint truncates that provisional tail and appends the new chunk and a new tail. Chunks
-    are only closed by checkpoints (the mcap writer's own size limit is disabled and applied
-    here), so between checkpoints nothing touches the file: a SIGKILL leaves the file of the
-    last checkpoint, readable by every MCAP reader. Only a kill inside a checkpoint (a few ms)
-    leaves a file without footer, which clover_msgs_py.bag and mcap's stream reader still read.
-    """
-
-    def __init__(self, path, chunk_size: int, compression: str) -> None:
-        super().__init__(path, chunk_size=2 ** 62, compression=compression)
-        self._limit = int(chunk_size)
-        self._open_bytes = 0
-        self._open_messages = 0
-        self._tail: int | None = None           # offset of the provisional summary, if any
-
-    def write(self, topic, msg, log_time_ns, publish_time_ns=None) -> None:
-        super().write(topic, msg, log_time_ns, publish_time_ns)
-        self._open_messages += 1
-        self._open_bytes += len(msg) if isinstance(msg, (bytes, bytearray, memoryview)) else 0
-        if self._open_bytes >= self._limit:
-            self.checkpoint()
-
-    def _drop_tail(self) -> None:
-        if self._tail is not None:
-            self._file.seek(self._tail)
-            self._file.truncate()
-            # finish() appends to the writer's summary-offset list: start it again
-            self._writer._Writer__summary_offsets.clear()   # noqa: SLF001
-            self._tail = None
-
-    def checkpoint(self) -> None:
-        """Close the open chunk (if it has messages) and leave a complete file on disk."""
-        if self._closed or (self._open_messages == 0 and self._tail is not None):
-            return
-        self._drop_tail()
-        self._writer.flush()                    # the open chunk + its message indexes
-        self._tail = self._file.tell()
-        self._writer.finish()                   # DataEnd, summary, footer, magic (stream open)
-        self._file.flush()
-        self._open_bytes = self._open_messages = 0
-
-    def close(self) -> None:
-        if self._closed:
-            return
-        self._drop_tail()
-        super().close()
 
 
 # ---------------------------------------------------------------- QoS helpers
@@ -156,7 +105,7 @@ class Recorder:
         self.path = Path(path)
         self._wanted = None if topics is None else {self._resolve(t) for t in topics}
         self._exclude = frozenset(exclude) - (self._wanted or set())
-        self._writer = _CheckpointBagWriter(self.path, chunk_size=chunk_size,
+        self._writer = CheckpointedBagWriter(self.path, chunk_size=chunk_size,
                                             compression=compression)
         self._writer.checkpoint()               # a valid (empty) file from the start
         self._lock = threading.Lock()
