@@ -7,7 +7,7 @@ driver's stamp is the frame's write time to within the clock sync's error, ~0.1 
 2. Throughput: paced IMU streams of rising rate; the highest rate the subscriber receives with no
    loss. A bare pyserial read + Deframer loop in another process reads N frames written back to
    back; ratio driver / bare (targets: >= 0.5 and >= 1500 frames/s with no loss).
-Run: .venv/bin/python bench/driver.py   (uses LOCALHOST discovery and a private domain)
+Run: .venv/bin/python bench/driver.py [--json]   (uses LOCALHOST discovery and a private domain)
 """
 from __future__ import annotations
 
@@ -26,6 +26,11 @@ import numpy as np  # noqa: E402
 
 from clover_msgs_py.protocol import (PROTOCOL_VERSION, Ack, Deframer, Heartbeat, Hello,  # noqa: E402
                                      HelloReply, ImuSample, Result, TimeEcho, encode, is_command)
+from _figures import figure, main as bench_main  # noqa: E402
+
+LATENCY_TARGET_MS = 3.0
+SUSTAINED_TARGET = 1500
+RATIO_TARGET = 0.5
 
 N_THROUGHPUT = 20_000
 RATES = (500, 1000, 1500, 2000, 3000, 4000, 6000, 8000)
@@ -157,11 +162,12 @@ def bare_throughput(n: int) -> float:
     return n / (t_end - t0)
 
 
-def main() -> None:
+def measure() -> dict:
     fh = Firehose()
     driver = subprocess.Popen([sys.executable, '-m', 'clover_driver.node', '--ros-args', '-p', f'port:={fh.path}',
                                '--log-level', 'warn'], stdin=subprocess.DEVNULL)
     sub = Subscriber()
+    offered = []
     try:
         time.sleep(3.0)                           # handshake + discovery
         fh.stream(150, 2.0)                       # warm-up: clock sync converges on a pty in ~1 s
@@ -172,7 +178,7 @@ def main() -> None:
         lat = np.array([r - s for r, s in got]) / 1e6
         print(f'latency at 150 Hz, serial write -> subscriber ({len(got)} samples): '
               f'p50 {np.percentile(lat, 50):.2f} ms, p99 {np.percentile(lat, 99):.2f} ms, '
-              f'max {lat.max():.2f} ms (target p99 <= 3 ms)')
+              f'max {lat.max():.2f} ms (target p99 <= {LATENCY_TARGET_MS:g} ms)')
         sustained = 0
         for rate in RATES:                        # paced streams: the highest rate with no loss
             sub.dump()
@@ -180,6 +186,7 @@ def main() -> None:
             time.sleep(0.5)
             n = len(sub.dump())
             sent = int(rate * SWEEP_SECONDS)
+            offered.append((rate, n, sent))
             print(f'  offered {rate:5d} frames/s for {SWEEP_SECONDS:g} s: received {n}/{sent}')
             if n < sent:
                 break
@@ -190,11 +197,31 @@ def main() -> None:
         driver.wait(10)
         fh.close()
     bare_rate = bare_throughput(N_THROUGHPUT)
-    print(f'bare pyserial read + Deframer on the same stream: {bare_rate:,.0f} frames/s '
+    return {'latency_samples': len(got), 'lat_p50_ms': float(np.percentile(lat, 50)),
+            'lat_p99_ms': float(np.percentile(lat, 99)), 'lat_max_ms': float(lat.max()),
+            'offered': offered, 'sustained_fps': sustained, 'bare_fps': bare_rate,
+            'ratio': sustained / bare_rate}
+
+
+def report(r: dict) -> None:
+    print(f'bare pyserial read + Deframer on the same stream: {r["bare_fps"]:,.0f} frames/s '
           f'({N_THROUGHPUT} frames back to back)')
-    print(f'driver sustains {sustained:,} frames/s with no loss (target >= 1500); '
-          f'ratio driver / bare: {sustained / bare_rate:.2f} (target >= 0.5)')
+    print(f'driver sustains {r["sustained_fps"]:,} frames/s with no loss (target >= {SUSTAINED_TARGET}); '
+          f'ratio driver / bare: {r["ratio"]:.2f} (target >= {RATIO_TARGET:g})')
+
+
+def figures(r: dict) -> list:
+    return [
+        figure('driver: serial write -> subscriber latency at 150 Hz, p50 / p99',
+               f'{r["lat_p50_ms"]:.2f} / {r["lat_p99_ms"]:.2f} ms', f'p99 <= {LATENCY_TARGET_MS:g} ms',
+               r['lat_p99_ms'] <= LATENCY_TARGET_MS, r['lat_p99_ms']),
+        figure('driver: highest paced IMU rate with no loss', f'{r["sustained_fps"]:,} frames/s',
+               f'>= {SUSTAINED_TARGET}', r['sustained_fps'] >= SUSTAINED_TARGET, r['sustained_fps']),
+        figure('driver: ratio driver / bare pyserial+Deframer loop',
+               f'{r["ratio"]:.2f} ({r["sustained_fps"]:,} / {r["bare_fps"]:,.0f} frames/s)',
+               f'>= {RATIO_TARGET:g}', r['ratio'] >= RATIO_TARGET, r['ratio']),
+    ]
 
 
 if __name__ == '__main__':
-    main()
+    bench_main(measure, report, figures)

@@ -7,6 +7,8 @@ dataclass construction, counters, chunk handling). Run: .venv/bin/python bench/p
 import random
 import time
 
+from _figures import figure, main as bench_main
+
 from clover_msgs_py.protocol import Deframer, ImuSample, encode
 from clover_msgs_py.protocol.cobs import cobs_decode
 from clover_msgs_py.protocol.codec import crc16
@@ -25,7 +27,7 @@ def best_of(fn, repeats=5) -> float:
     return min(times)
 
 
-def main() -> None:
+def measure() -> dict:
     rng = random.Random(1)
     samples = [ImuSample(i * 6667, 16384, 0, 0, 0, *(rng.randint(-900, 900) for _ in range(3)),
                          *(rng.randint(-3924, 3924) for _ in range(3)), 0) for i in range(N)]
@@ -53,13 +55,29 @@ def main() -> None:
 
     t_deframe = best_of(deframe)
     t_bare = best_of(bare)
-    print(f'frames: {N} IMU frames, {len(wire)} bytes, fed in {CHUNK}-byte chunks')
-    print(f'encode:            {N / t_encode:12,.0f} frames/s')
-    print(f'Deframer decode:   {N / t_deframe:12,.0f} frames/s')
-    print(f'bare COBS+CRC loop:{N / t_bare:12,.0f} frames/s')
-    print(f'ratio Deframer / bare loop: {t_bare / t_deframe:.2f} (1.0 = no overhead)')
-    print(f'150 Hz IMU stream needs 150 frames/s: Deframer headroom x{N / t_deframe / 150:,.0f}')
+    return {'frames': N, 'bytes': len(wire), 'encode_fps': N / t_encode, 'deframe_fps': N / t_deframe,
+            'bare_fps': N / t_bare, 'ratio': t_bare / t_deframe}
+
+
+def report(r: dict) -> None:
+    print(f'frames: {r["frames"]} IMU frames, {r["bytes"]} bytes, fed in {CHUNK}-byte chunks')
+    print(f'encode:            {r["encode_fps"]:12,.0f} frames/s')
+    print(f'Deframer decode:   {r["deframe_fps"]:12,.0f} frames/s')
+    print(f'bare COBS+CRC loop:{r["bare_fps"]:12,.0f} frames/s')
+    print(f'ratio Deframer / bare loop: {r["ratio"]:.2f} (1.0 = no overhead)')
+    print(f'150 Hz IMU stream needs 150 frames/s: Deframer headroom x{r["deframe_fps"] / 150:,.0f}')
+
+
+def figures(r: dict) -> list:
+    return [
+        figure('protocol: encode', f'{r["encode_fps"]:,.0f} frames/s', x=r['encode_fps']),
+        figure('protocol: Deframer decode (230-byte chunks)', f'{r["deframe_fps"]:,.0f} frames/s',
+               '>= 150 (the IMU stream)', r['deframe_fps'] >= 150, r['deframe_fps']),
+        figure('protocol: ratio Deframer / bare COBS+CRC loop',
+               f'{r["ratio"]:.2f} ({r["deframe_fps"]:,.0f} / {r["bare_fps"]:,.0f} frames/s)',
+               '(1.0 = no overhead)', None, r['ratio']),
+    ]
 
 
 if __name__ == '__main__':
-    main()
+    bench_main(measure, report, figures)

@@ -13,10 +13,14 @@ from clover_msgs_py.protocol import ArmCmd, Event, EventKind, ImuSample, ReelWin
 from clover_sim.imu_synth import synthesize_session
 from clover_sim.testing import ProtocolClient, SimProcess
 
-DURATION = float(sys.argv[1]) if len(sys.argv) > 1 else 20.0
+from _figures import figure, main as bench_main
+
+JITTER_TARGET_MS = 2.0
 
 
-def main() -> None:
+def measure() -> dict:
+    args = [a for a in sys.argv[1:] if not a.startswith('--')]
+    DURATION = float(args[0]) if args else 20.0
     with SimProcess('--watchdog-ms', '600000') as sim:
         with ProtocolClient(sim.port) as c:
             c.hello()
@@ -30,12 +34,10 @@ def main() -> None:
         sim.stop()
         timing = sim.truth().get('timing', {})
     err = np.abs(np.diff(arrivals) - 1 / 150) * 1e3
-    print(f'IMU 150 Hz over the pty, {len(arrivals)} frames in {DURATION:g} s '
-          f'(stamp interval {np.median(np.diff(stamps)):.0f} us)')
-    print(f'  arrival interval error: p50 {np.percentile(err, 50):.3f} ms, p99 {np.percentile(err, 99):.3f} ms, '
-          f'max {err.max():.3f} ms')
-    print(f'  sim write lateness: p50 {timing.get("lateness_p50_ms", float("nan")):.3f} ms, '
-          f'p99 {timing.get("lateness_p99_ms", float("nan")):.3f} ms')
+    r = {'duration_s': DURATION, 'frames': len(arrivals), 'stamp_interval_us': float(np.median(np.diff(stamps))),
+         'err_p50_ms': float(np.percentile(err, 50)), 'err_p99_ms': float(np.percentile(err, 99)),
+         'err_max_ms': float(err.max()), 'late_p50_ms': timing.get('lateness_p50_ms', float('nan')),
+         'late_p99_ms': timing.get('lateness_p99_ms', float('nan'))}
 
     with SimProcess('--watchdog-ms', '600000', fast=True) as sim:
         with ProtocolClient(sim.port) as c:
@@ -47,13 +49,41 @@ def main() -> None:
             c.wait_for(lambda m: isinstance(m, Event) and m.kind == EventKind.LANDING, timeout=30)
             wall = time.monotonic() - t0
         truth = sim.wait_truth(1)['jumps'][0]
-    print(f'--fast (x10) over the pty: wind + jump to landing, {truth["t_landing"]:.2f} s sim in {wall:.2f} s wall')
+    r['fast_sim_s'], r['fast_wall_s'] = truth['t_landing'], wall
     t0 = time.perf_counter()
     s = synthesize_session(3)
     wall = time.perf_counter() - t0
-    print(f'synthesize_session(3): {len(s.samples)} samples, {s.times[-1]:.1f} s sim in {wall:.2f} s '
-          f'({s.times[-1] / wall:.0f}x real time)')
+    r['synth_samples'], r['synth_sim_s'], r['synth_wall_s'] = len(s.samples), float(s.times[-1]), wall
+    return r
+
+
+def report(r: dict) -> None:
+    print(f'IMU 150 Hz over the pty, {r["frames"]} frames in {r["duration_s"]:g} s '
+          f'(stamp interval {r["stamp_interval_us"]:.0f} us)')
+    print(f'  arrival interval error: p50 {r["err_p50_ms"]:.3f} ms, p99 {r["err_p99_ms"]:.3f} ms, '
+          f'max {r["err_max_ms"]:.3f} ms')
+    print(f'  sim write lateness: p50 {r["late_p50_ms"]:.3f} ms, p99 {r["late_p99_ms"]:.3f} ms')
+    print(f'--fast (x10) over the pty: wind + jump to landing, {r["fast_sim_s"]:.2f} s sim in '
+          f'{r["fast_wall_s"]:.2f} s wall')
+    print(f'synthesize_session(3): {r["synth_samples"]} samples, {r["synth_sim_s"]:.1f} s sim in '
+          f'{r["synth_wall_s"]:.2f} s ({r["synth_sim_s"] / r["synth_wall_s"]:.0f}x real time)')
+
+
+def figures(r: dict) -> list:
+    return [
+        figure(f'sim: IMU arrival interval error at 150 Hz, p50 / p99 ({r["duration_s"]:g} s)',
+               f'{r["err_p50_ms"]:.2f} / {r["err_p99_ms"]:.2f} ms', f'p99 <= {JITTER_TARGET_MS:g} ms',
+               r['err_p99_ms'] <= JITTER_TARGET_MS, r['err_p99_ms']),
+        figure('sim: own write lateness, p50 / p99', f'{r["late_p50_ms"]:.2f} / {r["late_p99_ms"]:.2f} ms',
+               x=r['late_p99_ms']),
+        figure('sim: --fast (x10) wind + jump, sim / wall',
+               f'{r["fast_sim_s"] / r["fast_wall_s"]:.1f}x ({r["fast_sim_s"]:.2f} s sim in {r["fast_wall_s"]:.2f} s)',
+               '', None, r['fast_sim_s'] / r['fast_wall_s']),
+        figure('sim: synthesize_session(3), sim / wall',
+               f'{r["synth_sim_s"] / r["synth_wall_s"]:.0f}x ({r["synth_sim_s"]:.1f} s sim in '
+               f'{r["synth_wall_s"]:.2f} s)', '', None, r['synth_sim_s'] / r['synth_wall_s']),
+    ]
 
 
 if __name__ == '__main__':
-    main()
+    bench_main(measure, report, figures)
