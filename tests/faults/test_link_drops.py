@@ -1,0 +1,130 @@
+"""Fault campaign, link drops: 20 drops in a row while streaming and while winding.
+
+The virtual robot closes its pty every PERIOD s (20 times) and reopens it at the same symlink
+after LINK_DOWN s. Measured per drop: the reconnect time, from the instant the sim reopened the
+link to the first IMU sample the test receives again (the driver cannot do better than the link
+being back), and the outage, from the drop to that sample.
+"""
+import time
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from sensor_msgs.msg import Imu
+from std_srvs.srv import Trigger
+
+from clover_msgs_py.contract import qos
+from clover_sim.testing import SimProcess
+
+from ..ros_harness import RosClient, ros_domain, wait_until
+from .helpers import diag_values, link_back_times, link_drop_times, start_driver, summary
+
+DROPS = 20
+PERIOD = 2.5
+LINK_DOWN = 0.5
+
+
+def sim_args(seed: int) -> list[str]:
+    return ['--seed', str(seed), '--link-drop-after', str(PERIOD), '--link-drop-count', str(DROPS),
+            '--link-down', str(LINK_DOWN)]
+
+
+def reconnect_times(sim, rx_ns: list[int]) -> tuple[list[float], list[float]]:
+    """Per drop: (link back -> first sample received after it, drop -> that sample), in s."""
+    epoch = sim.truth()['epoch_time_ns']
+    err = sim.stderr()
+    backs, drops = link_back_times(err), link_drop_times(err)
+    assert len(backs) == len(drops) == DROPS, err[-2000:]
+    rx = np.array(rx_ns, dtype=np.int64)
+    reconnect, outage = [], []
+    for t_drop, t_back in zip(drops, backs):
+        back_ns = epoch + int(t_back * 1e9)
+        after = rx[rx > back_ns]
+        assert after.size, f'no sample after the link came back at t={t_back}'
+        reconnect.append((after[0] - back_ns) / 1e9)
+        outage.append((after[0] - (epoch + int(t_drop * 1e9))) / 1e9)
+    return reconnect, outage
+
+
+def test_twenty_link_drops_while_streaming(tmp_path, record_property):
+    domain = ros_domain()
+    link = str(tmp_path / 'clover-pty')
+    rx_ns: list[int] = []
+    with SimProcess(*sim_args(81), link=link) as sim, start_driver(link, domain) as drv, \
+            RosClient(domain) as ros:
+        raw = ros.collect(Imu, 'imu/data_raw', qos.SENSOR_SUB_LOSSLESS,
+                          callback=lambda m: rx_ns.append(time.time_ns()))
+        diags = ros.collect(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
+        wait_until(lambda: raw, 20, 'first IMU sample: ' + drv.output()[-400:])
+        wait_until(lambda: sim.truth().get('injected', {}).get('link_drops', 0) >= DROPS,
+                   DROPS * PERIOD + 20, f'{DROPS} link drops')
+        wait_until(lambda: diag_values(diags).get('reconnects') == str(DROPS), 10,
+                   f'reconnects = {DROPS}: {diag_values(diags)}')
+        n = len(raw)
+        wait_until(lambda: len(raw) > n + 150, 5, 'publishing after the last drop')
+        v = diag_values(diags)
+        assert drv.alive() and sim.proc.poll() is None, drv.output()[-2000:]
+        assert 'Traceback' not in drv.output()
+        assert int(v['reconnects']) == sim.truth()['injected']['link_drops'] == DROPS
+        assert int(v['link_losses']) == DROPS
+        assert v['link'] == 'up' and v['_level'] == 0, v
+        reconnect, outage = reconnect_times(sim, rx_ns)
+    print(f'streaming: reconnect after link back {summary(reconnect)}; outage {summary(outage)}')
+    record_property('reconnect_s', reconnect)
+    assert max(reconnect) < 2.0, reconnect
+    stamps = np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in raw])
+    assert (np.diff(stamps) > 0.2).sum() == DROPS        # one gap per drop, none elsewhere
+    assert np.all(np.diff(stamps) > 0)
+
+
+def test_twenty_link_drops_while_winding(tmp_path):
+    """Wound at 0.3 % speed (no release in the test's time) before every drop: after each
+    reconnect the robot reports the reel stopped and WATCHDOG latched; disarm + arm re-arms."""
+    domain = ros_domain()
+    link = str(tmp_path / 'clover-pty')
+    rx_ns: list[int] = []
+    with SimProcess(*sim_args(82), link=link) as sim, \
+            start_driver(link, domain, 'wind_speed:=0.003', 'diagnostics_rate:=10.0') as drv, \
+            RosClient(domain) as ros:
+        ros.collect(Imu, 'imu/data_raw', qos.SENSOR_SUB_LOSSLESS,
+                    callback=lambda m: rx_ns.append(time.time_ns()))
+        diags = ros.collect(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
+        wait_until(lambda: ros.call(Trigger, 'ping').success, 20, 'ping: ' + drv.output()[-400:])
+
+        def drops() -> int:
+            return sim.truth().get('injected', {}).get('link_drops', 0)
+
+        def fresh_diag(reconnects: int) -> dict:
+            """A diagnostics whose STATUS is from after the reconnect (0.3 s after link up)."""
+            ups = [a for a in diags if diag_values([a]).get('reconnects') == str(reconnects)
+                   and diag_values([a]).get('link') == 'up']
+            if not ups:
+                return {}
+            t_up = ups[0].header.stamp.sec + ups[0].header.stamp.nanosec * 1e-9
+            later = [a for a in ups if a.header.stamp.sec + a.header.stamp.nanosec * 1e-9 > t_up + 0.3]
+            return diag_values(later[:1])
+
+        for i in range(DROPS):
+            assert drops() == i, f'drop {i + 1} came before the robot was winding again'
+            if i:
+                wait_until(lambda: fresh_diag(i), 5, f'link up after drop {i}: {diag_values(diags)}')
+                v = fresh_diag(i)
+                assert v['reel'] == 'stopped' and 'watchdog' in v['faults'] and v['robot_state'] == 'fault', v
+                r = ros.call(Trigger, 'wind')
+                assert not r.success and 'faulted' in r.message, r.message
+                assert ros.call(Trigger, 'disarm').success
+            r = ros.call(Trigger, 'arm')
+            assert r.success, r.message
+            r = ros.call(Trigger, 'wind')
+            assert r.success, r.message
+            wait_until(lambda: diag_values(diags).get('reel') == 'winding', 2, 'reel winding')
+            wait_until(lambda: drops() > i, PERIOD + 2, f'link drop {i + 1}')
+        wait_until(lambda: fresh_diag(DROPS), 5, f'link up after drop {DROPS}')
+        v = fresh_diag(DROPS)
+        assert v['reel'] == 'stopped' and 'watchdog' in v['faults'] and v['robot_state'] == 'fault', v
+        assert int(v['reconnects']) == sim.truth()['injected']['link_drops'] == DROPS
+        assert drv.alive() and sim.proc.poll() is None and 'Traceback' not in drv.output()
+        assert not sim.truth()['jumps']                # never wound up to the release
+        reconnect, outage = reconnect_times(sim, rx_ns)
+    print(f'winding: reconnect after link back {summary(reconnect)}; outage {summary(outage)}')
+    assert max(reconnect) < 2.0, reconnect
