@@ -1,0 +1,71 @@
+"""Fault campaign, line damage: bit flips and byte drops together on the robot -> PC direction,
+at 1e-3 and 1e-2 (per bit / per byte), 60 s of stream each.
+
+Checked: no corrupted sample is ever published (every published IMU sample is, field for field,
+one the sim sent: --tx-log), and the driver's counters agree with the sim's injected counts.
+"""
+import math
+import time
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from sensor_msgs.msg import Imu
+
+from clover_msgs_py.contract import qos
+from clover_sim.testing import SimProcess
+
+from ..ros_harness import RosClient, ros_domain, wait_until
+from .helpers import diag_values, start_driver
+
+STREAM_S = 60.0
+
+
+def raw_fields(m) -> tuple:
+    """The published sample back in the robot's raw units (ax, ay, az, gx, gy, gz)."""
+    return (round(m.linear_acceleration.x * 100), round(m.linear_acceleration.y * 100),
+            round(m.linear_acceleration.z * 100), round(m.angular_velocity.x * 900),
+            round(m.angular_velocity.y * 900), round(m.angular_velocity.z * 900))
+
+
+@pytest.mark.parametrize('rate, seed', [(1e-3, 91), (1e-2, 92)])
+def test_damage_never_reaches_the_topics_and_is_counted(rate, seed):
+    domain = ros_domain()
+    with SimProcess('--seed', str(seed), '--flip-rate', str(rate), '--drop-rate', str(rate),
+                    '--tx-log') as sim, start_driver(sim.port, domain) as drv, RosClient(domain) as ros:
+        raw = ros.collect(Imu, 'imu/data_raw', qos.SENSOR_SUB_LOSSLESS)
+        diags = ros.collect(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
+        wait_until(lambda: raw, 30, 'first IMU sample: ' + drv.output()[-600:])
+        time.sleep(STREAM_S)
+        losses_in_run = int(diag_values(diags)['link_losses'])   # before the hang-up at the end
+        sim.stop()
+        time.sleep(1.5)             # the driver reads what is left and publishes diagnostics
+        truth = sim.truth()
+        v = diag_values(diags)
+        assert drv.alive() and 'Traceback' not in drv.output(), drv.output()[-2000:]
+    sent = {tuple(s[1:]) for s in truth['tx_imu']}
+    published = [raw_fields(m) for m in raw]
+    corrupted = [p for p in published if p not in sent]
+    inj = truth['injected']['tx']
+    rejected = {k: int(v[k]) for k in ('crc_errors', 'bad_lengths', 'unknown_types', 'cobs_errors')}
+    print(f'rate {rate:g}: sim sent {inj["frames"]} frames, damaged {inj["frames_damaged"]}, '
+          f'lost {inj["frames_lost"]}, bits flipped {inj["bits_flipped"]}, bytes dropped '
+          f'{inj["bytes_dropped"]}; driver frames_ok {v["frames_ok"]}, lost_frames {v["lost_frames"]}, '
+          f'rejected {rejected}, resyncs {v["resyncs"]}, reconnects {v["reconnects"]}, '
+          f'link_losses {v["link_losses"]} ({losses_in_run} during the run); published {len(published)} of {len(sent)} IMU sent, '
+          f'corrupted {len(corrupted)}')
+    assert not corrupted, corrupted[:5]
+    assert inj['frames_damaged'] > 0.5 * inj['frames'] * (1 - (1 - rate) ** (9 * 31))
+    # every frame the sim sent intact was accepted, but the few in flight at the hang-up (and
+    # those a reconnect during the run flushed from the port's input buffer: <= 0.5 s of stream)
+    in_flight = inj['frames'] - inj['frames_lost'] - int(v['frames_ok'])
+    assert 0 <= in_flight <= 5 + 100 * losses_in_run, in_flight
+    assert len(published) > 0.6 * int(v['frames_ok'])        # IMU is 5/6 of the frames
+    # every frame the injection made undecodable shows as a sequence gap at the driver, except
+    # one among the last frames before the sim closed its pty (no later frame reveals the gap) and,
+    # after a link loss during the run (at 1e-2: a handshake that timed out), those lost before
+    # the first intact frame of the new connection (the sequence restarts there)
+    slack = 2 + 50 * losses_in_run
+    assert inj['frames_lost'] - slack <= int(v['lost_frames']) <= inj['frames_lost']
+    assert 0 < sum(rejected.values()) <= inj['frames_damaged']
+    assert int(v['resyncs']) >= sum(rejected.values())      # + overflows (a dropped delimiter)
+    assert not math.isnan(float(v['imu_rate_hz']))
