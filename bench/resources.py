@@ -168,6 +168,9 @@ def figures(r: dict) -> list:
                       f'{nodes:.1f} % of a core / '
                       f'{sum(r["hwm_kb"][k] for k in ("sim", "driver", "analysis", "recorder")) / 1024:.0f} MiB',
                       '', None, nodes))
+    out.append(figure('resources: whole machine busy over the window (context)',
+                      f'{r["machine_busy_pct"] * r["cores"]:.0f} % of a core ({r["cores"]} cores; the stack '
+                      f'{sum(r["cpu_pct"].values()):.0f} % with the supervisor)', '', None, r['machine_busy_pct']))
     out.append(figure('resources: recorded imu/data_raw rate (check)', f'{r["imu_rate_recorded"]:.1f} Hz',
                       f'{r["rate_hz"]} Hz', abs(r['imu_rate_recorded'] - r['rate_hz']) < 0.02 * r['rate_hz'],
                       r['imu_rate_recorded']))
