@@ -157,7 +157,7 @@ def plot(r: dict) -> None:
     t.plot(rates, [x['lat_p99_ms'] for x in d], 'r^-', label='latency p99 (ms)')
     t.plot(rates, [x['lat_p50_ms'] for x in d], 'rv:', label='latency p50 (ms)')
     t.set_ylabel('serial write -> subscriber latency (ms)', color='r')
-    t.set_ylim(bottom=0)
+    t.set_yscale('log')
     h1, l1 = ax[0].get_legend_handles_labels()
     h2, l2 = t.get_legend_handles_labels()
     ax[0].legend(h1 + h2, l1 + l2, fontsize=7, loc='upper left')
