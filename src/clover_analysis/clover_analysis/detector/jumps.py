@@ -67,24 +67,32 @@ def detect(trace: Trace, config: DetectorConfig = DetectorConfig()) -> list[Jump
     """All jumps in a trace, in time order (complete and incomplete)."""
     out = []
     last_landing = -math.inf
+    scratch = np.empty(len(trace))   # up-force, filled per jump only where that jump reads it
     for a, b in flight_runs(trace, config):
         if trace.t[a] <= last_landing:
             continue
-        jump = _jump(trace, a, b, config)
+        jump = _jump(trace, a, b, config, scratch)
         if jump is not None:
             out.append(jump)
             last_landing = jump.t_landing if jump.complete else math.inf
     return out
 
 
-def _jump(trace: Trace, a: int, b: int, config: DetectorConfig) -> JumpEvents | None:
-    """The jump around free-fall run [a, b), or None when it lacks a push or a plausible flight."""
+def _jump(trace: Trace, a: int, b: int, config: DetectorConfig, f: np.ndarray) -> JumpEvents | None:
+    """The jump around free-fall run [a, b), or None when it lacks a push or a plausible flight.
+
+    `f` is scratch space of the trace's length: the up-force is computed only over the window
+    this jump reads (push, release and rest before it), so a long recording costs O(n), not
+    O(n x jumps).
+    """
     t, n = trace.t, len(trace)
     cut = config.lowpass_hz
     # take-off: the last push sample shortly before the free fall
     i_lo = int(np.searchsorted(t, t[a] - config.push_window))
     up = up_axis(trace, int(np.searchsorted(t, t[a] - 1.2)), int(np.searchsorted(t, t[a] - 0.45)))
-    f = trace.up_force(up)
+    w0 = int(np.searchsorted(t, t[a] - config.push_window - config.max_push_time - config.rest_window))
+    w1 = min(n, a + 1)
+    f[w0:w1] = trace.accel[w0:w1] @ up
     high = (f[i_lo:a] >= config.push_g * G) | (trace.saturated[i_lo:a] & (f[i_lo:a] > 0))
     if not high.any():
         return None

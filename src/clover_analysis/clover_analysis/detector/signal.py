@@ -26,10 +26,6 @@ class Trace:
     def __len__(self) -> int:
         return len(self.t)
 
-    def up_force(self, up: np.ndarray) -> np.ndarray:
-        """Specific force along the unit vector `up` (m/s^2; +g at rest)."""
-        return self.accel @ up
-
 
 def prepare(stamps_ns, accel, sat=None, config: DetectorConfig = DetectorConfig()) -> Trace:
     """Build a Trace from stamps (int ns), accel (N,3) m/s^2 and optional saturation flags."""
