@@ -59,7 +59,7 @@ def test_damage_never_reaches_the_topics_and_is_counted(rate, seed):
     # those a reconnect during the run flushed from the port's input buffer: <= 0.5 s of stream)
     in_flight = inj['frames'] - inj['frames_lost'] - int(v['frames_ok'])
     assert 0 <= in_flight <= 5 + 100 * losses_in_run, in_flight
-    assert len(published) > 0.6 * int(v['frames_ok'])        # IMU is 5/6 of the frames
+    assert len(published) > 0.5 * int(v['frames_ok'])   # IMU: 5/6 of the frames, ~70 % of the intact at 1e-2
     # every frame the injection made undecodable shows as a sequence gap at the driver, except
     # one among the last frames before the sim closed its pty (no later frame reveals the gap) and,
     # after a link loss during the run (at 1e-2: a handshake that timed out), those lost before

@@ -8,7 +8,6 @@ being back), and the outage, from the drop to that sample.
 import time
 
 import numpy as np
-import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import Imu
 from std_srvs.srv import Trigger
