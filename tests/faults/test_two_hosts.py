@@ -89,6 +89,10 @@ class TwoHosts:
             ip('-n', ns, 'link', 'set', 'lo', 'up')
             ip('-n', ns, 'addr', 'add', f'{addr}/30', 'dev', dev)
             ip('-n', ns, 'link', 'set', dev, 'up')
+        # Fast DDS 2.14 takes its interface list when a participant is created; one created within
+        # ~0.5 s of the veth coming up never uses it (measured: joins 239.255.0.1 on lo only, no
+        # discovery ever). After 1 s it always did. docs/two-hosts.md
+        time.sleep(2.0)
 
     def destroy(self) -> None:
         for p in self.procs:
@@ -129,7 +133,21 @@ class TwoHosts:
         assert p.stdout.readline() == 'ready\n', p.stderr.read()
         return p
 
+    def multicast_groups(self) -> list[str]:
+        """IPv4 multicast groups joined on the operator's veth end (/proc/net/igmp of its namespace)."""
+        text = subprocess.run(self.argv(self.operator, 'cat', '/proc/net/igmp'), capture_output=True, text=True,
+                              timeout=10).stdout
+        groups, device = [], None
+        for line in text.splitlines()[1:]:
+            if not line.startswith('\t'):
+                device = line.split(':')[0].split()[1]
+            elif device == OPERATOR_VETH:
+                g = int(line.split()[0], 16).to_bytes(4, 'little')
+                groups.append('.'.join(str(b) for b in g))
+        return groups
+
     def rx_packets(self) -> int:
+        """Packets received by the operator's end of the veth."""
         doc = json.loads(ip('-n', self.operator, '-s', '-j', 'link', 'show', OPERATOR_VETH).stdout)
         return doc[0]['stats64']['rx']['packets']
 
@@ -207,6 +225,7 @@ def test_driver_and_operator_on_two_hosts_survive_a_5s_link_cut(hosts, tmp_path)
     wait_until(lambda: stream.count() > 0 or stream.proc.poll() is not None, 30,
                'IMU samples on the operator side: ' + driver.output()[-1500:])
     figures['echo_start_to_first_sample_s'] = stream.samples[0][0] - stream.t_start
+    assert '239.255.0.1' in hosts.multicast_groups(), hosts.multicast_groups()   # SPDP multicast on the veth
     localhost_topics = json.loads(localhost.communicate(timeout=30)[0])
     assert '/clover/imu/data_raw' in localhost_topics              # the local analysis node subscribes ...
     assert '/clover/imu/data' not in localhost_topics             # ... but the driver's topics are unseen
@@ -237,8 +256,10 @@ def test_driver_and_operator_on_two_hosts_survive_a_5s_link_cut(hosts, tmp_path)
 
     # cut the link for 5 s mid-stream. A short echo is already receiving (it must report the gap);
     # `clover status` starts at the cut (a new participant: it must find no driver)
-    watcher = hosts.clover_bg('echo', 'imu/data_raw', '--json', '--timeout', '2')
-    wait_until(lambda: watcher.stdout.readline() != '' or watcher.poll() is not None, 20, 'the short echo')
+    for attempt in range(3):     # (on a loaded machine a new participant may take > 2 s to discover)
+        watcher = hosts.clover_bg('echo', 'imu/data_raw', '--json', '--timeout', '2')
+        if watcher.stdout.readline() != '':
+            break
     assert watcher.poll() is None, watcher.stderr.read()
     threading.Thread(target=lambda: [None for _ in watcher.stdout], daemon=True).start()   # keep it drained
     status = hosts.clover_prewarmed('status', '--json', '--timeout', '2')
@@ -277,7 +298,8 @@ def test_driver_and_operator_on_two_hosts_survive_a_5s_link_cut(hosts, tmp_path)
     figures['stamp_gap_s'] = first_after[1] - before[-1][1]
     assert before[-1][1] < t_cut + 0.2 and first_after[1] > t_up - 0.5, (before[-1], first_after, t_cut, t_up)
     stamps = [s for _, s in list(stream.samples)]
-    assert all(b > a for a, b in zip(stamps, stamps[1:])), 'IMU stamps not increasing'
+    backwards = [(i, a, b) for i, (a, b) in enumerate(zip(stamps, stamps[1:])) if b <= a]
+    assert not backwards, f'IMU stamps not increasing at {len(backwards)} places: {backwards[:5]} of {len(stamps)}'
     time.sleep(1.0)
     t_rate = time.time()
     time.sleep(2.0)
