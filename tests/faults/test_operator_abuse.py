@@ -194,11 +194,11 @@ def test_bad_parameters_at_start_and_at_runtime():
                 ros.set_parameters('clover_driver', {name: value})
         # nothing changed: the robot winds at the configured speed
         assert ros.call(Trigger, 'arm').success
-        # a right-typed, out-of-range value is taken by the parameter server (no validation
-        # callback) but the wind refuses it with a clear message and does not wind
-        ros.set_parameters('clover_driver', {'wind_speed': 5.0})
-        r = ros.call(Trigger, 'wind')
-        assert not r.success and 'wind_speed 5.0 not in (0, 1]' in r.message, r.message
+        # right-typed but out of range, or a start-only parameter: refused with the reason
+        with pytest.raises(OperationError, match=r'wind_speed must be in \(0, 1\]'):
+            ros.set_parameters('clover_driver', {'wind_speed': 5.0})
+        with pytest.raises(OperationError, match='read at start only'):
+            ros.set_parameters('clover_driver', {'imu_rate': 200})
         ros.set_parameters('clover_driver', {'wind_speed': 0.5})
         r = ros.call(Trigger, 'wind')
         assert r.success and 'winding at 0.50' in r.message, r.message

@@ -8,10 +8,11 @@ from __future__ import annotations
 import sys
 import threading
 import time
-from dataclasses import fields
+from dataclasses import fields, replace
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
@@ -29,6 +30,8 @@ from .config import DriverConfig
 from .errors import CommandTimeout, DriverConfigError, LinkDown
 from .health import fault_names, link_health
 from .robot_link import LinkState, RobotLink
+
+RUNTIME_PARAMETERS = ('wind_speed', 'wind_max_duration')   # the rest is read at start
 
 RESULT_TEXT = {
     Result.BAD_STATE: 'not allowed in the robot state {state}',
@@ -52,6 +55,7 @@ class DriverNode(Node):
             except (ParameterException, InvalidParameterTypeException) as exc:
                 raise DriverConfigError(f'parameter {f.name!r}: {exc}') from None
         self.config = DriverConfig(**{n: self.get_parameter(n).value for n in DriverConfig.names()})
+        self.add_on_set_parameters_callback(self._check_parameters)
         self.noise = ImuNoise(self.config.linear_acceleration_stddev, self.config.angular_velocity_stddev,
                               self.config.orientation_stddev, self.config.magnetic_field_stddev)
         self._imu_converter = ImuConverter(self.config.frame_id, self.noise)
@@ -73,6 +77,22 @@ class DriverNode(Node):
         self.create_timer(1.0 / self.config.diagnostics_rate, self._publish_diagnostics)
         self.link.start()
         self.get_logger().info(f'driver on {self.config.port} at {self.config.baud} baud')
+
+    def _check_parameters(self, params) -> SetParametersResult:
+        """Runtime updates: only the wind parameters change live, and only to valid values."""
+        changes = {}
+        for p in params:
+            if p.name not in RUNTIME_PARAMETERS:
+                if p.name in DriverConfig.names():
+                    return SetParametersResult(successful=False,
+                                               reason=f'{p.name} is read at start only: restart the driver')
+                continue
+            changes[p.name] = p.value
+        try:
+            replace(self.config, **changes)
+        except DriverConfigError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
 
     # ---- LinkListener (called on the link's I/O thread) ---------------------------------
 
