@@ -121,7 +121,7 @@ def _status(args) -> int:
                         return st
             return None
         st = wait_for(driver_status, args.timeout)
-        time.sleep(0.2)   # transient-local reports arrive with discovery
+        wait_for(lambda: reports, 1.0)   # the last report (transient local) comes with discovery
     if st is None:
         return _print_result(args, False, 'no driver diagnostics (is `clover up` running in this ROS domain?)')
     values = {kv.key: kv.value for kv in st.values}
