@@ -85,8 +85,10 @@ class RosClient(OperatorClient):
         super().__init__(namespace, name, domain_id=domain)
 
     def call(self, srv_type, name: str, request=None, timeout: float = 10.0):
-        """Call a service, waiting up to `timeout` for it to appear and again for the answer."""
-        return super().call(srv_type, name, request, timeout=timeout, wait=timeout)
+        """Call a service, waiting up to `timeout` for it to appear and again for the answer
+        (ping, the one idempotent service, is resent once after a timeout)."""
+        return super().call(srv_type, name, request, timeout=timeout, wait=timeout,
+                            retries=1 if name.rsplit('/', 1)[-1] == 'ping' else 0)
 
 
 def wait_until(pred: Callable[[], bool], timeout: float, what: str, step: float = 0.02) -> None:

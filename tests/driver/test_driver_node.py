@@ -208,5 +208,6 @@ def test_corruption_is_rejected_and_counted_exactly(domain):
         # and every other frame arrived, but the few in flight at the hang-up
         in_flight = inj['frames'] - inj['frames_lost'] - int(v['frames_ok'])
         assert 0 <= in_flight <= 5, in_flight
-        assert 0 < rejected <= inj['frames_damaged']
+        # once per damaged frame, twice when a flip made a 0x00 inside it (it splits in two blocks)
+        assert 0 < rejected <= 2 * inj['frames_damaged']
         assert not math.isnan(float(v['imu_rate_hz']))

@@ -66,6 +66,8 @@ def test_damage_never_reaches_the_topics_and_is_counted(rate, seed):
     # the first intact frame of the new connection (the sequence restarts there)
     slack = 2 + 50 * losses_in_run
     assert inj['frames_lost'] - slack <= int(v['lost_frames']) <= inj['frames_lost']
-    assert 0 < sum(rejected.values()) <= inj['frames_damaged']
+    # a damaged frame is rejected once, or twice when a flip made a 0x00 inside it (two blocks);
+    # a dropped delimiter merges two frames into one rejected block
+    assert 0 < sum(rejected.values()) <= 2 * inj['frames_damaged']
     assert int(v['resyncs']) >= sum(rejected.values())      # + overflows (a dropped delimiter)
     assert not math.isnan(float(v['imu_rate_hz']))

@@ -94,7 +94,7 @@ def _jump(client: OperatorClient, args, progress: Progress):
         return max(0.1, deadline - time.monotonic())
 
     def step(srv: str, what: str) -> None:
-        r = client.call(Trigger, srv, timeout=min(10.0, left()))
+        r = client.call(Trigger, srv, timeout=min(10.0, left()), retries=1 if srv == names.SRV_PING else 0)
         if not r.success:
             raise JumpFailed(f'{what} failed: {r.message}')
 

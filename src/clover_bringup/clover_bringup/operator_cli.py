@@ -82,7 +82,8 @@ def _print_result(args, ok: bool, message: str, **extra) -> int:
 
 def _trigger(args) -> int:
     with OperatorClient(args.namespace) as client:
-        r = client.call(Trigger, args.service, timeout=10.0)
+        r = client.call(Trigger, args.service, timeout=10.0,
+                        retries=1 if args.service == names.SRV_PING else 0)   # only ping is idempotent
     return _print_result(args, r.success, r.message)
 
 

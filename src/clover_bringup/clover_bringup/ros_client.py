@@ -20,6 +20,9 @@ from clover_msgs_py.contract import names
 from clover_msgs_py.errors import InputError, OperationError
 
 
+RESPONSE_SETTLE = 0.25   # s a new service client waits for its response path to match
+
+
 class ServiceUnavailable(OperationError):
     """The service did not appear (is `clover up` running, in this ROS domain?)."""
 
@@ -41,6 +44,7 @@ class OperatorClient:
         self.context = Context()
         rclpy.init(context=self.context, domain_id=domain_id)
         self.node = Node(f'{name}_{threading.get_native_id()}', namespace=namespace, context=self.context)
+        self._clients: dict = {}
         self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self.node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
@@ -71,23 +75,45 @@ class OperatorClient:
 
     # ---- services and parameters --------------------------------------------------------
 
-    def call(self, srv_type, name: str, request=None, timeout: float = 5.0, wait: float = 5.0):
-        """Call service `name` (relative to the namespace); raise ServiceUnavailable / ServiceTimeout."""
-        client = self.node.create_client(srv_type, name)
-        try:
-            if not client.wait_for_service(timeout_sec=wait):
-                raise ServiceUnavailable(f'service {names.qualified(name, self.namespace)} not available '
-                                         '(is `clover up` running in this ROS domain?)')
+    def call(self, srv_type, name: str, request=None, timeout: float = 5.0, wait: float = 5.0,
+             retries: int = 0):
+        """Call service `name` (relative to the namespace); raise ServiceUnavailable / ServiceTimeout.
+
+        `retries`: resend after a timeout, for idempotent services only (ping).
+        """
+        client = self._client(srv_type, name, wait)
+        for attempt in range(retries + 1):
             future = client.call_async(request if request is not None else srv_type.Request())
             deadline = time.monotonic() + timeout
-            while not future.done():
-                if time.monotonic() > deadline:
-                    raise ServiceTimeout(f'service {names.qualified(name, self.namespace)} did not answer '
-                                         f'within {timeout:g} s')
+            while not future.done() and time.monotonic() < deadline:
                 time.sleep(0.005)
-            return future.result()
-        finally:
-            self.node.destroy_client(client)
+            if future.done():
+                return future.result()
+            client.remove_pending_request(future)
+        raise ServiceTimeout(f'service {names.qualified(name, self.namespace)} did not answer '
+                             f'within {timeout:g} s')
+
+    def _client(self, srv_type, name: str, wait: float):
+        """A cached client of `name`, once the service is available.
+
+        A new client waits RESPONSE_SETTLE after the service appears: wait_for_service sees the
+        request path matched, but the server's response writer may match our reader a moment
+        later, and a response sent before that is lost (the call would time out).
+        """
+        key = (srv_type, name)
+        client = self._clients.get(key)
+        if client is None:
+            client = self.node.create_client(srv_type, name)
+            if not client.wait_for_service(timeout_sec=wait):
+                self.node.destroy_client(client)
+                raise ServiceUnavailable(f'service {names.qualified(name, self.namespace)} not available '
+                                         '(is `clover up` running in this ROS domain?)')
+            time.sleep(RESPONSE_SETTLE)
+            self._clients[key] = client
+        elif not client.wait_for_service(timeout_sec=wait):
+            raise ServiceUnavailable(f'service {names.qualified(name, self.namespace)} not available '
+                                     '(is `clover up` running in this ROS domain?)')
+        return client
 
     def set_parameters(self, node_name: str, values: dict[str, float | int | str | bool]) -> None:
         """Set parameters of `node_name` (in the namespace); raise OperationError if refused."""
