@@ -91,6 +91,32 @@ class RosClient(OperatorClient):
                             retries=1 if name.rsplit('/', 1)[-1] == 'ping' else 0)
 
 
+CLI = [sys.executable, '-m', 'clover_bringup.cli']
+
+
+def clover(domain: int, *args: str, timeout: float = 90.0) -> subprocess.CompletedProcess:
+    """Run one `clover` command in `domain`; its CompletedProcess (text output)."""
+    return subprocess.run([*CLI, *args], env=ros_env(domain), capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def start_driver(port: str, domain: int, *params: str) -> NodeProcess:
+    """`python -m clover_driver.node` on `port` with `-p name:=value` parameters."""
+    args = ['--ros-args', '-p', f'port:={port}']
+    for p in params:
+        args += ['-p', p]
+    return NodeProcess.python('clover_driver.node', *args, env=ros_env(domain))
+
+
+def diag_values(msgs: list) -> dict:
+    """Key-values of the newest driver DiagnosticStatus, plus '_level' and '_message'."""
+    for arr in reversed(msgs):
+        for st in arr.status:
+            if st.name.endswith('driver'):
+                return {kv.key: kv.value for kv in st.values} | {'_level': st.level[0], '_message': st.message}
+    return {}
+
+
 def wait_until(pred: Callable[[], bool], timeout: float, what: str, step: float = 0.02) -> None:
     """Poll `pred` until true; AssertionError naming `what` after `timeout` seconds."""
     deadline = time.monotonic() + timeout

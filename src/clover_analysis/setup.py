@@ -1,6 +1,4 @@
 """ament_python package clover_analysis: also pip-installable into the project venv."""
-from glob import glob
-
 from setuptools import find_packages, setup
 
 PACKAGE = 'clover_analysis'

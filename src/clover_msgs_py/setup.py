@@ -1,6 +1,4 @@
 """ament_python package clover_msgs_py: also pip-installable into the project venv."""
-from glob import glob
-
 from setuptools import find_packages, setup
 
 PACKAGE = 'clover_msgs_py'

@@ -7,7 +7,6 @@ carries its sequence number so loss and order can be checked.
 """
 from __future__ import annotations
 
-import os
 import signal
 import statistics
 import subprocess

@@ -1,9 +1,7 @@
 """End to end: `clover up --sim` in the background, operator commands from other processes."""
 import json
 import subprocess
-import sys
 import time
-from pathlib import Path
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -11,13 +9,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from clover_msgs_py.contract import qos
 from clover_msgs_py.contract.convert import jump_report_from_status
 
-from ..ros_harness import NodeProcess, RosClient, ros_domain, ros_env, wait_until
-
-CLI = [sys.executable, '-m', 'clover_bringup.cli']
-
-
-def clover(domain: int, *args: str, timeout: float = 90.0) -> subprocess.CompletedProcess:
-    return subprocess.run([*CLI, *args], env=ros_env(domain), capture_output=True, text=True, timeout=timeout)
+from ..ros_harness import CLI, NodeProcess, RosClient, clover, ros_domain, ros_env, wait_until
 
 
 def up(domain: int, *args: str) -> NodeProcess:

@@ -16,25 +16,7 @@ from clover_msgs_py.contract import qos
 from clover_msgs_py.contract.convert import ns_from_time
 from clover_sim.testing import SimProcess
 
-from ..ros_harness import NodeProcess, RosClient, ros_domain, ros_env, wait_until
-
-NODE = 'clover_driver.node'
-
-
-def start_driver(port: str, domain: int, *params: str) -> NodeProcess:
-    args = ['--ros-args', '-p', f'port:={port}']
-    for p in params:
-        args += ['-p', p]
-    return NodeProcess.python(NODE, *args, env=ros_env(domain))
-
-
-def diag_values(msgs: list) -> dict:
-    """Key-values of the newest driver DiagnosticStatus."""
-    for arr in reversed(msgs):
-        for st in arr.status:
-            if st.name.endswith('driver'):
-                return {kv.key: kv.value for kv in st.values} | {'_level': st.level[0], '_message': st.message}
-    return {}
+from ..ros_harness import RosClient, diag_values, ros_domain, start_driver, wait_until
 
 
 @pytest.fixture

@@ -8,40 +8,12 @@ from __future__ import annotations
 import os
 import re
 import select
-import subprocess
-import sys
 import threading
 import time
 import tty
 from pathlib import Path
 
-from ..ros_harness import NodeProcess, ros_env
-
-DRIVER = 'clover_driver.node'
-CLI = [sys.executable, '-m', 'clover_bringup.cli']
-
-
-def start_driver(port: str, domain: int, *params: str) -> NodeProcess:
-    """`python -m clover_driver.node` on `port` with `-p name:=value` parameters."""
-    args = ['--ros-args', '-p', f'port:={port}']
-    for p in params:
-        args += ['-p', p]
-    return NodeProcess.python(DRIVER, *args, env=ros_env(domain))
-
-
-def clover(domain: int, *args: str, timeout: float = 90.0) -> subprocess.CompletedProcess:
-    """Run one `clover` command in `domain`; its CompletedProcess (text output)."""
-    return subprocess.run([*CLI, *args], env=ros_env(domain), capture_output=True, text=True,
-                          timeout=timeout)
-
-
-def diag_values(msgs: list) -> dict:
-    """Key-values of the newest driver DiagnosticStatus, plus '_level' and '_message'."""
-    for arr in reversed(msgs):
-        for st in arr.status:
-            if st.name.endswith('driver'):
-                return {kv.key: kv.value for kv in st.values} | {'_level': st.level[0], '_message': st.message}
-    return {}
+from ..ros_harness import diag_values
 
 
 def diag_after(msgs: list, t_ns: int) -> dict:

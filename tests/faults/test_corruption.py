@@ -14,8 +14,7 @@ from sensor_msgs.msg import Imu
 from clover_msgs_py.contract import qos
 from clover_sim.testing import SimProcess
 
-from ..ros_harness import RosClient, ros_domain, wait_until
-from .helpers import diag_values, start_driver
+from ..ros_harness import RosClient, diag_values, ros_domain, start_driver, wait_until
 
 STREAM_S = 60.0
 

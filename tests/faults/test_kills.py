@@ -14,8 +14,9 @@ from clover_msgs_py.protocol import Event, EventKind, Fault, ReelState, RobotSta
 from clover_sim.testing import ProtocolClient, SimProcess
 
 from ..bringup.test_record_replay import decode_mcap_ros2, decode_ours, decode_rosbags
-from ..ros_harness import NodeProcess, RosClient, ros_domain, ros_env, wait_until
-from .helpers import CLI, child_pids, clover, cmdline, diag_values, start_driver
+from ..ros_harness import (CLI, NodeProcess, RosClient, clover, diag_values, ros_domain, ros_env,
+                           start_driver, wait_until)
+from .helpers import child_pids, cmdline
 
 
 def test_driver_sigkill_while_winding_stops_reel_and_latches_watchdog():

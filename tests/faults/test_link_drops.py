@@ -15,8 +15,8 @@ from std_srvs.srv import Trigger
 from clover_msgs_py.contract import qos
 from clover_sim.testing import SimProcess
 
-from ..ros_harness import RosClient, ros_domain, wait_until
-from .helpers import diag_values, link_back_times, link_drop_times, start_driver, summary
+from ..ros_harness import RosClient, diag_values, ros_domain, start_driver, wait_until
+from .helpers import link_back_times, link_drop_times, summary
 
 DROPS = 20
 PERIOD = 2.5

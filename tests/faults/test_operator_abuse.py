@@ -14,8 +14,8 @@ from clover_msgs_py.contract.convert import ns_from_time
 from clover_msgs_py.errors import OperationError
 from clover_sim.testing import SimProcess
 
-from ..ros_harness import RosClient, ros_domain, wait_until
-from .helpers import PtyRelay, clover, diag_after, diag_values, start_driver
+from ..ros_harness import RosClient, clover, diag_values, ros_domain, start_driver, wait_until
+from .helpers import PtyRelay, diag_after
 
 REFUSALS = ('another wind request is in progress', 'robot busy with a command of that kind')
 

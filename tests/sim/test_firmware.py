@@ -175,6 +175,7 @@ def test_reboot_new_boot_id(profile):
     fw.handle(ArmCmd(cmd_id=1), 0.1)
     out = fw.reboot(0.5) + fw.step(0.6)
     assert fw.boot_id != old and fw.state == RobotState.IDLE
+    assert any(isinstance(m, Event) and m.kind == EventKind.BOOT for _, m in out)   # says it rebooted
     assert fw.stamp(0.6) == 100000      # MCU clock restarted at the reboot
     # the de-dup table was cleared: the same id runs again
     assert acks(fw.handle(ArmCmd(cmd_id=1), 0.7))[0].result == Result.OK

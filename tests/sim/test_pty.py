@@ -6,7 +6,7 @@ import time
 
 import pytest
 
-from clover_msgs_py.protocol import (Ack, ArmCmd, DisarmCmd, Event, EventKind, Fault, ImuSample,
+from clover_msgs_py.protocol import (ArmCmd, DisarmCmd, Event, EventKind, Fault, ImuSample,
                                      ReelWind, Result, RobotState, Status, StreamConfig, TimeEcho)
 from clover_sim import jump_profile
 from clover_sim.testing import ProtocolClient, SimProcess

@@ -33,7 +33,7 @@ __all__ = [
     'fit_friction_many', 'generalized_force', 'gravity_torque', 'ground_reaction', 'h', 'h_ddot',
     'h_dot', 'jump_efficiency', 'kinetic_energy', 'l', 'load_params', 'mass_groups',
     'momentum_mass', 'names', 'net_static_torque', 'parse_assignment', 'potential_energy',
-    'proportional_sweep', 'robot_mass', 'slack_angle', 'standing_angle', 'standing_height',
+    'proportional_sweep', 'robot_mass', 'simulate_jump', 'slack_angle', 'standing_angle', 'standing_height',
     'stored_energy', 'stored_energy_numeric', 'stretch', 'sweep', 'theta_ddot', 'theta_of_h',
     'thrust', 'total_mass', 'trajectory',
 ]
