@@ -9,6 +9,8 @@ import sys
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, TimeReference
@@ -19,6 +21,7 @@ from clover_msgs_py.contract.convert import event_message, ns_from_time, report_
 from clover_msgs_py.errors import CloverError
 
 from .detector import DetectorConfig, RobotFigures, StreamingDetector, session_stats
+from .errors import AnalysisInputError
 
 THRESHOLDS = ('freefall_g', 'min_flight', 'max_flight', 'push_g', 'min_push', 'takeoff_level_g',
               'landing_level_g', 'landing_step_g', 'release_level_g', 'accel_range_g',
@@ -30,11 +33,17 @@ class AnalysisNode(Node):
 
     def __init__(self) -> None:
         super().__init__(names.ANALYSIS_NODE, namespace=names.NAMESPACE)
-        params_file = self.declare_parameter('params_file', '').value
         defaults = DetectorConfig()
-        values = {k: float(self.declare_parameter(k, float(getattr(defaults, k))).value)
-                  for k in THRESHOLDS}
+        try:
+            params_file = self.declare_parameter('params_file', '').value
+            values = {k: float(self.declare_parameter(k, float(getattr(defaults, k))).value)
+                      for k in THRESHOLDS}
+        except (ParameterException, InvalidParameterTypeException) as exc:
+            raise AnalysisInputError(f'parameter: {exc}') from None
         self.config = DetectorConfig(**values)
+        # everything is read at start: refuse runtime changes rather than ignore them
+        self.add_on_set_parameters_callback(lambda params: SetParametersResult(
+            successful=False, reason='clover_analysis reads its parameters at start only: restart it'))
         from clover_sim import model
         self.params = model.load_params(params_file or None)
         self.detector = StreamingDetector(RobotFigures.from_params(self.params), self.config)
