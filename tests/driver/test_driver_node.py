@@ -57,18 +57,25 @@ def test_stamps_track_true_sample_times_under_latency_and_drift(domain):
     """30 ms bursty latency both ways and 100 ppm drift: stamps within 1 ms of the true times."""
     rate = 150
     with SimProcess('--seed', '2', '--latency', '0.03', '--burst', '230', '--clock-drift-ppm', '100',
-                    '--clock-offset', '12.5') as sim, start_driver(sim.port, domain) as drv, \
+                    '--clock-offset', '12.5') as sim, start_driver(sim.port, domain, 'wind_speed:=1.0') as drv, \
             RosClient(domain) as ros:
         raw = ros.collect(Imu, 'imu/data_raw', qos.SENSOR_SUB_LOSSLESS)
+        events = ros.collect(TimeReference, 'robot/events', qos.EVENTS)
         wait_until(lambda: len(raw) > 10, 15, 'imu/data_raw: ' + drv.output()[-400:])
-        time.sleep(28)
+        time.sleep(24)
         epoch = sim.truth()['epoch_time_ns']
         late = [ns_from_time(m.header.stamp) for m in raw[-150 * 8:]]      # the last 8 s
         since = (np.array(late, dtype=np.int64) - epoch) / 1e9
         residual = since - np.round(since * rate) / rate                   # to the sample grid
         assert np.abs(residual).max() < 1e-3, np.abs(residual).max()
-        arrival_based = since[-1] > 0   # stamps are in the sim's time frame, not 30 ms later
-        assert arrival_based
+        # the grid alone cannot see a whole-sample offset: the latch release, stamped by the same
+        # clock mapping, must land on the sim's true release time (arrival stamping: ~30 ms late)
+        assert ros.call(Trigger, 'arm').success
+        assert ros.call(Trigger, 'wind').success
+        wait_until(lambda: any(e.source == 'latch_release' for e in events), 20, 'latch release')
+        t_release = next(ns_from_time(e.time_ref) for e in events if e.source == 'latch_release')
+        jump = sim.wait_truth(1)['jumps'][0]
+        assert (t_release - epoch) / 1e9 == pytest.approx(jump['t_release'], abs=1e-3)
 
 
 def test_wind_release_and_jump_events_in_order(domain):
