@@ -6,12 +6,12 @@ dataclass construction, counters, chunk handling). Run: .venv/bin/python bench/p
 """
 import random
 import time
+from binascii import crc32
 
 from _figures import figure, main as bench_main
 
 from clover_msgs_py.protocol import Deframer, ImuSample, encode
 from clover_msgs_py.protocol.cobs import cobs_decode
-from clover_msgs_py.protocol.codec import crc16
 
 N = 60_000
 CHUNK = 230            # the SPP module's burst size
@@ -48,8 +48,8 @@ def measure() -> dict:
         layout = ImuSample.LAYOUT
         for block in wire.split(b'\x00')[:-1]:
             body = cobs_decode(block)
-            if crc16(body[:-2]) == int.from_bytes(body[-2:], 'little'):
-                layout.unpack(body[2:-2])
+            if crc32(body[:-4]) == int.from_bytes(body[-4:], 'little'):
+                layout.unpack(body[2:-4])
                 n += 1
         assert n == N, n
 

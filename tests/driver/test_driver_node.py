@@ -103,7 +103,7 @@ def test_service_error_paths(domain):
         raw = ros.collect(Imu, 'imu/data_raw', qos.SENSOR_SUB_LOSSLESS)
         wait_until(lambda: ros.call(Trigger, 'ping').success, 15, 'ping: ' + drv.output()[-400:])
         ping = ros.call(Trigger, 'ping')
-        assert 'firmware 1.0.0' in ping.message and 'protocol 1' in ping.message
+        assert 'firmware 1.0.0' in ping.message and 'protocol 2' in ping.message
         r = ros.call(Trigger, 'wind')
         assert not r.success and 'not allowed in the robot state IDLE' in r.message
         assert ros.call(Trigger, 'estop').success

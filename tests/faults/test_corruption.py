@@ -53,7 +53,7 @@ def test_damage_never_reaches_the_topics_and_is_counted(rate, seed):
           f'link_losses {v["link_losses"]} ({losses_in_run} during the run); published {len(published)} of {len(sent)} IMU sent, '
           f'corrupted {len(corrupted)}')
     assert not corrupted, corrupted[:5]
-    assert inj['frames_damaged'] > 0.5 * inj['frames'] * (1 - (1 - rate) ** (9 * 31))
+    assert inj['frames_damaged'] > 0.5 * inj['frames'] * (1 - (1 - rate) ** (9 * 33))
     # every frame the sim sent intact was accepted, but the few in flight at the hang-up (and
     # those a reconnect during the run flushed from the port's input buffer: <= 0.5 s of stream)
     in_flight = inj['frames'] - inj['frames_lost'] - int(v['frames_ok'])

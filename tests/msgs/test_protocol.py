@@ -1,19 +1,62 @@
-"""Codec tests: CRC and COBS references, fixed layouts, round trip of every message type."""
+"""Codec tests: CRC and COBS references, fixed layouts, round trip of every message type, the
+protocol-1 framing of the handshake (cross-version refusal)."""
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from clover_msgs_py.protocol import (MESSAGE_TYPES, CobsError, CrcError, Deframer, EncodeError,
+from clover_msgs_py.protocol import (FRAMING_V1, FRAMING_V2, MESSAGE_TYPES, PROTOCOL_VERSION,
+                                     CobsError, CrcError, Deframer, EncodeError, Hello, HelloReply,
                                      ImuSample, LengthError, ReelWind, UnknownTypeError,
                                      decode_frame, encode)
 from clover_msgs_py.protocol.cobs import cobs_decode, cobs_encode
-from clover_msgs_py.protocol.codec import MAX_ENCODED_LEN, crc16
+from clover_msgs_py.protocol.codec import MAX_ENCODED_LEN, crc16, crc32_iso_hdlc
 
 from .strategies import any_message, message_of
 
 
-def test_crc_is_ccitt_false_check_value():
-    assert crc16(b'123456789') == 0x29B1
+def test_crc_check_values():
+    assert crc32_iso_hdlc(b'123456789') == 0xCBF43926     # protocol 2: CRC-32/ISO-HDLC
+    assert crc16(b'123456789') == 0x29B1                  # protocol 1: CRC-16/CCITT-FALSE
+    assert PROTOCOL_VERSION == 2
+
+
+def _v1_frame(msg, seq: int = 0) -> bytes:
+    """`msg` as a protocol-1 peer frames it (CRC-16 trailer), independent of encode()."""
+    body = bytes((msg.TYPE, seq)) + msg.LAYOUT.pack(*[getattr(msg, n) for n in msg.FIELDS])
+    return cobs_encode(body + crc16(body).to_bytes(2, 'little')) + b'\x00'
+
+
+def test_v2_frame_is_crc32_little_endian():
+    wire = encode(ReelWind(0x0102, 0x0304, 0x0506), seq=7)
+    body = cobs_decode(wire[:-1])
+    assert body[:2] == bytes((ReelWind.TYPE, 7)) and len(body) == 2 + 6 + 4
+    assert int.from_bytes(body[-4:], 'little') == crc32_iso_hdlc(body[:-4])
+
+
+@pytest.mark.parametrize('msg', [Hello(1, 0xDEADBEEF), HelloReply(1, 1, 0, 0, 0xB0B, 123, 1)],
+                         ids=['HELLO', 'HELLO_REPLY'])
+def test_handshake_is_understood_in_protocol_1_framing(msg):
+    wire = _v1_frame(msg, seq=5)
+    assert encode(msg, 5, FRAMING_V1) == wire
+    frame = decode_frame(wire[:-1])
+    assert (frame.seq, frame.message, frame.framing) == (5, msg, FRAMING_V1)
+    v2 = decode_frame(encode(msg, 5)[:-1])
+    assert (v2.message, v2.framing) == (msg, FRAMING_V2)
+    d = Deframer()
+    assert [f.framing for f in d.feed(wire + encode(msg, 6))] == [FRAMING_V1, FRAMING_V2]
+
+
+def test_other_protocol_1_frames_are_rejected():
+    d = Deframer()
+    assert d.feed(_v1_frame(ImuSample(1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12))
+                  + _v1_frame(ReelWind(1, 2, 3))) == []
+    assert d.stats.crc_errors + d.stats.bad_lengths == 2
+    with pytest.raises(EncodeError):
+        encode(ReelWind(1, 2, 3), 0, FRAMING_V1)
+    damaged = bytearray(cobs_decode(_v1_frame(Hello(1, 7))[:-1]))
+    damaged[3] ^= 0x40
+    with pytest.raises(CrcError):
+        decode_frame(cobs_encode(bytes(damaged)))
 
 
 @pytest.mark.parametrize('raw, encoded', [
@@ -56,7 +99,7 @@ def test_every_type_round_trips(cls):
 def test_imu_frame_size_fits_budget():
     sample = ImuSample(1, 16384, 0, 0, 0, 0, 0, 0, 0, 0, 981, 0)
     assert ImuSample.LAYOUT.size == 25
-    assert len(encode(sample)) == 31   # 25 payload + type, seq, crc(2), COBS(1), delimiter(1)
+    assert len(encode(sample)) == 33   # 25 payload + type, seq, crc(4), COBS(1), delimiter(1)
 
 
 def test_si_views_use_bno055_scalings():
@@ -83,7 +126,7 @@ def test_encode_rejects_bad_sequence_number():
 
 def _body_frame(type_byte: int, payload: bytes, seq: int = 0) -> bytes:
     body = bytes((type_byte, seq)) + payload
-    return cobs_encode(body + crc16(body).to_bytes(2, 'little'))
+    return cobs_encode(body + crc32_iso_hdlc(body).to_bytes(4, 'little'))
 
 
 def test_decode_errors_are_typed():

@@ -17,7 +17,7 @@ from typing import Callable, Protocol
 
 import serial
 
-from clover_msgs_py.protocol import (PROTOCOL_VERSION, Ack, Deframer, Event, EventKind, Frame,
+from clover_msgs_py.protocol import (FRAMING_V1, FRAMING_V2, PROTOCOL_VERSION, Ack, Deframer, Event, EventKind, Frame,
                                      Heartbeat, Hello, HelloReply, ImuAux, ImuSample, Message,
                                      ReelStop, Result, SatFlag, Status, StreamConfig, StreamField,
                                      TimeEcho, encode)
@@ -108,6 +108,7 @@ class RobotLink:
         self._last_rx = 0.0
         self._handshake_deadline = 0.0
         self._next_hello = 0.0
+        self._hellos_sent = 0            # HELLOs of this handshake attempt (the 2nd on adds a v1 one)
         self._next_heartbeat = 0.0
         self._backoff = config.reconnect_min
         self._reopen_at = 0.0
@@ -208,6 +209,7 @@ class RobotLink:
         self._last_rx = now
         self._handshake_deadline = now + cfg.handshake_timeout
         self._next_hello = now
+        self._hellos_sent = 0
         self._nonce = random.getrandbits(32)
         self._set_state(LinkState.HANDSHAKING, f'opened {cfg.port}')
         self._write(b'\x00')     # flush a partial frame the robot may hold from before
@@ -220,7 +222,13 @@ class RobotLink:
                 self._lose('no HELLO_REPLY (handshake timeout)')
                 return
             if now >= self._next_hello:
+                if self._hellos_sent:
+                    # no answer yet: perhaps a protocol-1 robot, deaf to v2 frames; a v1-framed
+                    # HELLO gets its HELLO_REPLY (with its version), so the refusal is clear. It
+                    # goes first: a v2 robot takes the v2 HELLO after it as the one that counts.
+                    self._send(Hello(PROTOCOL_VERSION, self._nonce), FRAMING_V1)
                 self._send(Hello(PROTOCOL_VERSION, self._nonce))
+                self._hellos_sent += 1
                 self._next_hello = now + 0.2
             return
         if self.state not in (LinkState.UP, LinkState.VERSION_MISMATCH):
@@ -264,7 +272,7 @@ class RobotLink:
         elif isinstance(msg, Event):
             self._on_event(msg, t_rx)
         elif isinstance(msg, HelloReply):
-            self._on_hello_reply(msg)
+            self._on_hello_reply(msg, frame.framing)
 
     def _stamp(self, t_us: int, t_rx: int) -> int | None:
         t_mcu = self.clock.unwrap(t_us)
@@ -284,6 +292,14 @@ class RobotLink:
     def _on_ack(self, ack: Ack) -> None:
         with self._lock:
             p = self._pending.pop((ack.cmd_type, ack.cmd_id), None)
+        if ack.result == Result.VERSION and self.state is LinkState.UP:
+            # the robot took a stray protocol-1 HELLO (our probe) after the v2 one: shake again
+            self._fail_pending(LinkDown('robot refused a command with VERSION: re-handshaking'))
+            now = time.monotonic()
+            self._handshake_deadline = now + self.config.handshake_timeout
+            self._next_hello = now
+            self._hellos_sent = 0
+            self._set_state(LinkState.HANDSHAKING, 'robot answered VERSION: handshake again')
         if p is not None:
             self._finish(p, result=Result(ack.result) if ack.result in Result._value2member_map_
                          else Result.UNKNOWN)
@@ -311,7 +327,9 @@ class RobotLink:
             self._submit(lambda cid: ReelStop(cid), self.config.command_timeout)
         self._listener.on_event(event, stamp if stamp is not None else t_rx)
 
-    def _on_hello_reply(self, reply: HelloReply) -> None:
+    def _on_hello_reply(self, reply: HelloReply, framing: int = FRAMING_V2) -> None:
+        if framing == FRAMING_V1 and reply.proto_version == PROTOCOL_VERSION:
+            return    # a robot of our version answering our v1 probe; its v2 answer counts
         previous = self.robot
         if previous is not None and previous.boot_id != reply.boot_id:
             self.stats.reboots += 1
@@ -350,6 +368,7 @@ class RobotLink:
         now = time.monotonic()
         self._handshake_deadline = now + self.config.handshake_timeout
         self._next_hello = now
+        self._hellos_sent = 0
         self._set_state(LinkState.HANDSHAKING, reason)
 
     # ---- commands and writes ------------------------------------------------------------
@@ -376,12 +395,12 @@ class RobotLink:
         for p in pending:
             self._finish(p, error=error)
 
-    def _send(self, msg: Message) -> None:
+    def _send(self, msg: Message, framing: int = FRAMING_V2) -> None:
         with self._lock:
-            self._send_locked(msg)
+            self._send_locked(msg, framing)
 
-    def _send_locked(self, msg: Message) -> None:
-        wire = encode(msg, self._seq)
+    def _send_locked(self, msg: Message, framing: int = FRAMING_V2) -> None:
+        wire = encode(msg, self._seq, framing)
         self._seq = (self._seq + 1) & 0xFF
         self._write(wire)
 

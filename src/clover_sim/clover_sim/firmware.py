@@ -9,8 +9,9 @@ from __future__ import annotations
 import math
 import random
 from dataclasses import dataclass, field
+from typing import ClassVar
 
-from clover_msgs_py.protocol import (PROTOCOL_VERSION, Ack, ArmCmd, Deframer, DisarmCmd, EstopCmd,
+from clover_msgs_py.protocol import (FRAMING_V1, FRAMING_V2, PROTOCOL_VERSION, Ack, ArmCmd, Deframer, DisarmCmd, EstopCmd,
                                      Event, EventKind, Fault, GetParam, Heartbeat, Hello,
                                      HelloReply, Message, ParamId, ParamValue, ReelState, ReelStop,
                                      ReelWind, Result, RobotState, SetParam, Status, StreamConfig,
@@ -28,6 +29,18 @@ DEDUP_SIZE = 16
 SLOW_HZ = 10.0                        # IMU_AUX and STATUS rate
 ACCEL_RANGES = (2.0, 4.0, 8.0, 16.0)
 TX_DELAY = 50e-6                      # s, MCU processing time between a frame's arrival and reply
+
+
+@dataclass(frozen=True)
+class V1HelloReply(HelloReply):
+    """A HELLO_REPLY owed in protocol-1 framing: the answer to a v1-framed HELLO (a refusal:
+    it carries this firmware's proto_version, so an old driver reports the mismatch)."""
+    FRAMING: ClassVar[int] = FRAMING_V1
+
+
+def framing_of(msg: Message) -> int:
+    """The framing `msg` goes out in (FRAMING_V2 for everything but a V1HelloReply)."""
+    return getattr(msg, 'FRAMING', FRAMING_V2)
 
 
 @dataclass(frozen=True)
@@ -240,7 +253,7 @@ class Firmware:
         """Bytes from the PC arriving at true time t, through the firmware's own Deframer."""
         out = self.step(t)
         for frame in self.deframer.feed(data):
-            out += self.handle(frame.message, t)
+            out += self.handle(frame.message, t, frame.framing)
         return out
 
     def redock(self, t: float) -> list[tuple[float, Message]]:
@@ -254,17 +267,23 @@ class Firmware:
         self._event(EventKind.REDOCK, t, 0)
         return out + self.step(t)
 
-    def handle(self, msg: Message, t: float) -> list[tuple[float, Message]]:
-        """One valid frame from the PC at true time t: resets the watchdog, answers it."""
+    def handle(self, msg: Message, t: float, framing: int = FRAMING_V2) -> list[tuple[float, Message]]:
+        """One valid frame from the PC at true time t: resets the watchdog, answers it.
+
+        A HELLO in protocol-1 framing (`framing` FRAMING_V1) comes from a driver of the other
+        version: it is answered in that framing with this firmware's version, and every command
+        is refused with VERSION until a v2 HELLO of protocol 2.
+        """
         out = self.step(t)
         self._last_rx = t
         tx = t + TX_DELAY
         if isinstance(msg, Hello):
-            self.version_ok = msg.proto_version == PROTOCOL_VERSION
-            out.append((tx, HelloReply(proto_version=PROTOCOL_VERSION, fw_major=FW_VERSION[0],
-                                       fw_minor=FW_VERSION[1], fw_patch=FW_VERSION[2],
-                                       boot_id=self.boot_id, mcu_time_us=self.stamp(tx),
-                                       state=int(self.state))))
+            self.version_ok = framing == FRAMING_V2 and msg.proto_version == PROTOCOL_VERSION
+            reply_cls = V1HelloReply if framing == FRAMING_V1 else HelloReply
+            out.append((tx, reply_cls(proto_version=PROTOCOL_VERSION, fw_major=FW_VERSION[0],
+                                      fw_minor=FW_VERSION[1], fw_patch=FW_VERSION[2],
+                                      boot_id=self.boot_id, mcu_time_us=self.stamp(tx),
+                                      state=int(self.state))))
         elif isinstance(msg, Heartbeat):
             out.append((tx, TimeEcho(pc_time_ns=msg.pc_time_ns, mcu_rx_us=self.stamp(t),
                                      mcu_tx_us=self.stamp(tx))))

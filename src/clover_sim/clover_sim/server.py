@@ -20,7 +20,7 @@ import numpy as np
 from clover_msgs_py.protocol import ImuSample, encode
 
 from .faults import Delivery, FaultConfig, Injector
-from .firmware import Firmware, FirmwareConfig
+from .firmware import Firmware, FirmwareConfig, framing_of
 from .jump_profile import JumpProfile
 from .truth import JumpTruth, write_json
 
@@ -120,7 +120,7 @@ class SimServer:
 
     def _emit(self, out, t: float) -> None:
         for ts, msg in out:
-            frame = encode(msg, self.fw.next_seq())
+            frame = encode(msg, self.fw.next_seq(), framing_of(msg))
             if isinstance(msg, ImuSample):
                 self._imu_pending.append(ts)
                 if self.config.tx_log:

@@ -1,10 +1,11 @@
 """The CLOVER wire protocol between the PC and the robot MCU (docs/protocol.md); no rclpy.
 
-Frames are COBS-encoded `type | seq | payload | crc16` blocks ended by 0x00; every message type
-has a fixed payload length. `encode()` builds a frame, `Deframer` turns a byte stream back into
+Frames (protocol 2) are COBS-encoded `type | seq | payload | crc32` blocks ended by 0x00; every
+message type has a fixed payload length. HELLO / HELLO_REPLY are also understood in the protocol-1
+framing (CRC-16), so that peers of different versions refuse each other clearly at the handshake. `encode()` builds a frame, `Deframer` turns a byte stream back into
 `Frame`s and counts everything it had to throw away.
 """
-from .codec import Deframer, DeframerStats, Frame, decode_frame, encode
+from .codec import FRAMING_V1, FRAMING_V2, Deframer, DeframerStats, Frame, decode_frame, encode
 from .errors import (CobsError, CrcError, EncodeError, FrameError, LengthError, ProtocolError,
                      UnknownTypeError)
 from .messages import (MESSAGE_TYPES, PROTOCOL_VERSION, Ack, ArmCmd, DisarmCmd, EstopCmd, Event,
@@ -15,7 +16,7 @@ from .messages import (MESSAGE_TYPES, PROTOCOL_VERSION, Ack, ArmCmd, DisarmCmd, 
 
 __all__ = [
     'Ack', 'ArmCmd', 'CobsError', 'CrcError', 'Deframer', 'DeframerStats', 'DisarmCmd', 'EncodeError',
-    'EstopCmd', 'Event', 'EventKind', 'Fault', 'Frame', 'FrameError', 'GetParam', 'Heartbeat', 'Hello',
+    'EstopCmd', 'Event', 'EventKind', 'FRAMING_V1', 'FRAMING_V2', 'Fault', 'Frame', 'FrameError', 'GetParam', 'Heartbeat', 'Hello',
     'HelloReply', 'ImuAux', 'ImuSample', 'LengthError', 'MESSAGE_TYPES', 'Message', 'MsgType',
     'PROTOCOL_VERSION', 'ParamId', 'ParamValue', 'ProtocolError', 'ReelState', 'ReelStop', 'ReelWind',
     'Result', 'RobotState', 'SatFlag', 'SetParam', 'Status', 'StreamConfig', 'StreamField', 'TimeEcho',

@@ -13,7 +13,7 @@ from typing import ClassVar
 
 from . import scaling
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 
 
 class MsgType(enum.IntEnum):
