@@ -18,6 +18,7 @@ from std_msgs.msg import Float64
 
 from clover_msgs_py.contract import names, qos
 from clover_msgs_py.contract.convert import event_message, ns_from_time, report_status
+from clover_msgs_py.contract.readiness import ReadinessReporter
 from clover_msgs_py.errors import CloverError
 
 from .detector import DetectorConfig, RobotFigures, StreamingDetector, session_stats
@@ -51,7 +52,9 @@ class AnalysisNode(Node):
         self.pub_report = self.create_publisher(DiagnosticStatus, names.JUMP_REPORT, qos.EVENTS)
         self.pub_eff = self.create_publisher(Float64, names.JUMP_EFFICIENCY, qos.EVENTS)
         self.pub_session = self.create_publisher(DiagnosticStatus, names.JUMP_SESSION, qos.EVENTS)
-        self.create_subscription(Imu, names.IMU_DATA_RAW, self._on_imu, qos.SENSOR_SUB_LOSSLESS)
+        sub = self.create_subscription(Imu, names.IMU_DATA_RAW, self._on_imu, qos.SENSOR_SUB_LOSSLESS)
+        # ready once matched to a publisher of imu/data_raw (docs/interfaces.md, Readiness)
+        self.readiness = ReadinessReporter(self, lambda: {'imu/data_raw matched': sub.get_publisher_count() > 0})
         self.get_logger().info(f'analysing {self.resolve_topic_name(names.IMU_DATA_RAW)}')
 
     def _on_imu(self, msg: Imu) -> None:

@@ -15,7 +15,6 @@ import sys
 from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from std_srvs.srv import Trigger
 
 from clover_msgs_py.bag import read_messages
 from clover_msgs_py.contract import names, qos
@@ -23,9 +22,10 @@ from clover_msgs_py.contract.convert import jump_report_from_status
 from clover_msgs_py.errors import OperationError
 
 from .jump_cli import Progress, _jump, _table
-from .ros_client import OperatorClient, wait_for
+from .ros_client import NotReady, OperatorClient, wait_for
 
 TRUTH_TOLERANCE = 0.015      # efficiency, fraction: the issue's 1.5 percentage points
+READY_TIMEOUT = 90.0         # s for `clover up` to report every node ready (clover/ready)
 
 
 class DemoFailed(OperationError):
@@ -50,7 +50,7 @@ def run(args) -> int:
         up = subprocess.Popen([sys.executable, '-m', 'clover_bringup.cli', 'up', '--sim', '--record', str(out)],
                               stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
         try:
-            live, truth = _run_jump(args)
+            live, truth = _run_jump(args, up)
         finally:
             _stop(up)
     recordings = sorted(out.glob('clover-*.mcap'))
@@ -86,18 +86,19 @@ def run(args) -> int:
     return 0 if ok and jumps else 1
 
 
-def _run_jump(args):
+def _run_jump(args, up: subprocess.Popen):
     """Wait for the stack, jump, and collect the sim's truth for that jump (or None)."""
     with OperatorClient() as client:
         truths = client.collect(DiagnosticStatus, names.SIM_TRUTH, qos.EVENTS)
 
-        def pinged():
-            try:
-                return client.call(Trigger, names.SRV_PING, timeout=2.0, wait=1.0).success
-            except OperationError:
-                return False
-        if not wait_for(pinged, 40.0, step=0.2):
-            raise DemoFailed('the stack did not come up within 40 s (see up.log)')
+        try:
+            def up_alive(_elapsed: float) -> None:
+                if up.poll() is not None:
+                    raise DemoFailed(f'clover up exited with status {up.returncode} before it was ready '
+                                     '(see up.log)')
+            client.wait_ready(READY_TIMEOUT, stack=True, progress=up_alive)
+        except NotReady as exc:
+            raise DemoFailed(f'the stack is {exc} (see up.log)') from None
         jump_args = argparse.Namespace(speed=None, max_duration=None, timeout=args.timeout)
         progress = Progress()
         try:

@@ -19,7 +19,7 @@ from clover_msgs_py.contract import names, qos
 from clover_msgs_py.contract.convert import jump_report_from_status, ns_from_time
 from clover_msgs_py.errors import InputError, OperationError
 
-from .ros_client import OperatorClient, wait_for
+from .ros_client import NotReady, OperatorClient, wait_for
 
 PHASES = ('latch_release', 'takeoff', 'landing')
 
@@ -36,6 +36,8 @@ def register(subparsers) -> None:
     p.add_argument('--max-duration', type=float, metavar='S', help='reel time limit for this jump')
     p.add_argument('--timeout', type=float, default=60.0, metavar='S',
                    help='give up (stop the reel, disarm) after S s in all (default 60)')
+    p.add_argument('--ready-timeout', type=float, default=60.0, metavar='S',
+                   help='wait up to S s for the stack to report ready (clover/ready) first (default 60)')
     p.add_argument('--json', action='store_true', help='print the report as JSON')
     p.set_defaults(func=run)
 
@@ -68,8 +70,17 @@ def run(args) -> int:
         raise InputError(f'--max-duration {args.max_duration} is not in 0.001..65.535 s')
     if not args.timeout > 0:
         raise InputError('--timeout must be positive')
+    if not args.ready_timeout > 0:
+        raise InputError('--ready-timeout must be positive')
     progress = Progress()
     with OperatorClient(args.namespace) as client:
+        progress.show('waiting for the stack to be ready', 0.0)
+        try:
+            client.wait_ready(args.ready_timeout,
+                              progress=lambda el: progress.show('waiting for the stack to be ready', el))
+        except NotReady as exc:
+            progress.done()
+            raise JumpFailed(str(exc)) from None
         try:
             report = _jump(client, args, progress)
         except (JumpFailed, KeyboardInterrupt):

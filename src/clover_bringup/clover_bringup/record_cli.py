@@ -12,6 +12,8 @@ import time
 
 from clover_msgs_py.errors import InputError
 
+from clover_msgs_py.contract import names
+
 from .recorder import RecorderStatus, start_recorder
 
 NODE_NAME = 'clover_recorder'
@@ -40,6 +42,9 @@ def register(subparsers) -> None:
                    help='stop after S seconds (default: until Ctrl-C / SIGTERM)')
     p.add_argument('--compression', choices=('zstd', 'lz4', 'none'), default='zstd',
                    help='chunk compression (default zstd)')
+    p.add_argument('--expect', nargs='+', metavar='T', default=[],
+                   help='topics that must be subscribed and matched before the recorder reports '
+                        'ready on clover/readiness (`clover up --record` passes its nodes\' topics)')
     p.set_defaults(func=run)
 
 
@@ -53,6 +58,8 @@ def run(args) -> int:
         raise InputError(f'{args.out}: the output file name must end in .mcap')
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    from clover_msgs_py.contract.readiness import ReadinessReporter
 
     context = rclpy.Context()
     rclpy.init(context=context)
@@ -68,7 +75,8 @@ def run(args) -> int:
     try:
         recorder = start_recorder(node, args.out, args.topics,
                                   chunk_interval=args.chunk_interval,
-                                  compression=args.compression, on_status=show)
+                                  compression=args.compression, on_status=show, expect=args.expect)
+        ReadinessReporter(node, recorder.readiness, topic=names.qualified(names.READINESS))
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
         deadline = None if args.duration is None else time.monotonic() + args.duration

@@ -100,10 +100,12 @@ class Recorder:
                  chunk_interval: float = 1.0, chunk_size: int = 1024 * 1024,
                  compression: str = 'zstd', discovery_interval: float = 0.5,
                  on_status: Callable[[RecorderStatus], None] | None = None,
-                 status_interval: float = 1.0, exclude: Iterable[str] = DEFAULT_EXCLUDE) -> None:
+                 status_interval: float = 1.0, exclude: Iterable[str] = DEFAULT_EXCLUDE,
+                 expect: Iterable[str] = ()) -> None:
         self.node = node
         self.path = Path(path)
         self._wanted = None if topics is None else {self._resolve(t) for t in topics}
+        self.expected = sorted({self._resolve(t) for t in expect})
         self._exclude = frozenset(exclude) - (self._wanted or set())
         self._writer = CheckpointedBagWriter(self.path, chunk_size=chunk_size,
                                             compression=compression)
@@ -200,6 +202,17 @@ class Recorder:
     @property
     def topics(self) -> list[str]:
         return sorted(self._subs)
+
+    def readiness(self) -> dict[str, bool]:
+        """'<topic> matched' for each expected topic: subscribed, and matched to a publisher.
+
+        While one is missing, discovery runs at each check (the reporter's 0.1 s), not only on
+        the slower discovery timer, so the recorder is ready as soon as DDS allows."""
+        subs = self._subs
+        if not self._closed and any(t not in subs for t in self.expected):
+            self.discover()
+        return {'file open': not self._closed,
+                **{f'{t} matched': t in subs and subs[t].get_publisher_count() > 0 for t in self.expected}}
 
     def close(self) -> RecorderStatus:
         """Stop recording and write the file's summary (idempotent); the final status."""

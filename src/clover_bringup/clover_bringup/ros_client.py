@@ -35,6 +35,10 @@ class UnknownTopic(InputError):
     """No publisher offers that topic."""
 
 
+class NotReady(OperationError):
+    """The stack (or the driver) did not report ready in time; the message says what is missing."""
+
+
 class OperatorClient:
     """One rclpy node in its own context, spun in the background; use as a context manager."""
 
@@ -136,6 +140,45 @@ class OperatorClient:
                 callback(msg)
         self.node.create_subscription(msg_type, topic, on_msg, qos)
         return got
+
+    def wait_ready(self, timeout: float, stack: bool | None = None,
+                   progress: Callable[[float], None] | None = None) -> str:
+        """Wait until the stack reports ready; return its text, raise NotReady after `timeout`.
+
+        Ready means: `clover/ready` (latched, from `clover up`) says so. With `stack` None the
+        driver's own readiness (`clover/readiness`) is enough when it was not started by
+        `clover up` (nodes started by hand); `stack` True insists on `clover up`.
+        """
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+
+        from clover_msgs_py.contract import qos
+        from clover_msgs_py.contract.readiness import Readiness, stack_ready
+
+        stack_msgs = self.collect(DiagnosticArray, names.READY, qos.READINESS_SUB)
+        node_msgs = self.collect(DiagnosticStatus, names.READINESS, qos.READINESS_SUB)
+        driver = names.qualified(names.DRIVER_NODE, self.namespace)
+        last = ['nothing heard on clover/ready or clover/readiness (is `clover up` running in this ROS domain?)']
+
+        def check():
+            if stack_msgs:
+                ok, text = stack_ready(stack_msgs[-1])
+                last[0] = text
+                return text if ok else None
+            if stack:
+                return None
+            mine = [Readiness.from_status(m) for m in node_msgs if m.name == driver]
+            if not mine:
+                return None
+            r = mine[-1]
+            if r.stack:
+                last[0] = f'the driver was started by {r.stack}: waiting for its clover/ready'
+                return None
+            last[0] = f'driver: {r.text()}'
+            return 'driver ready' if r.ready else None
+        text = wait_for(check, timeout, progress=progress)
+        if text is None:
+            raise NotReady(f'not ready after {timeout:g} s: {last[0]}')
+        return text
 
     def topic_types(self, wait: float = 2.5) -> dict[str, list[str]]:
         """{absolute topic name: [type names]} after letting discovery run for `wait` s."""

@@ -54,7 +54,7 @@ class Supervisor:
         threading.Thread(target=self._pump, args=(child,), daemon=True).start()
         if ready is not None:
             deadline = time.monotonic() + timeout
-            while not ready(child):
+            while not ready(child) and not self._stopping.is_set():
                 if child.proc.poll() is not None:
                     raise ChildFailed(f'{name} exited with status {child.proc.returncode} while starting: '
                                       + ' | '.join(child.lines[-3:]))
@@ -71,14 +71,24 @@ class Supervisor:
                 self._out.write(f'[{child.name}] {line}\n')
                 self._out.flush()
 
+    @property
+    def stopping(self) -> bool:
+        return self._stopping.is_set()
+
+    def dead_child(self) -> Child | None:
+        """The first child that has exited, if any."""
+        for child in self.children:
+            if child.proc.poll() is not None:
+                return child
+        return None
+
     def wait(self) -> int:
         """Block until a stop is asked for (0) or a child dies on its own (1)."""
         while not self._stopping.is_set():
-            for child in self.children:
-                code = child.proc.poll()
-                if code is not None:
-                    self.say(f'{child.name} exited with status {code}: stopping the stack')
-                    return 1
+            child = self.dead_child()
+            if child is not None:
+                self.say(f'{child.name} exited with status {child.proc.returncode}: stopping the stack')
+                return 1
             self._stopping.wait(0.1)
         return 0
 

@@ -1,24 +1,34 @@
 """`clover up`: bring up the stack (virtual robot or real port, driver, analysis, recorder).
 
 Children run as separate processes in one tree, each a plain node started the same way a user
-could start it alone (`python -m clover_driver.node --ros-args ...`). Ctrl-C or SIGTERM stops
+could start it alone (`python -m clover_driver.node --ros-args ...`). "ready" is printed (and
+published latched on `clover/ready`, served by the Trigger `clover/ready`) only once every node
+reports ready on `clover/readiness`: driver link UP and streaming, analysis matched to
+imu/data_raw, recorder matched to every topic the stack publishes. Ctrl-C or SIGTERM stops
 them in a safe order: the driver first (it stops the reel), the recorder last.
 """
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from clover_msgs_py.contract import names
+from clover_msgs_py.contract.readiness import STACK_ENV
 from clover_msgs_py.errors import InputError
 
 from .config import config_path
+from .record_cli import NODE_NAME as RECORDER_NODE
 from .supervisor import Supervisor
 
 STOP_ORDER = ['driver', 'analysis', 'sim', 'record']
+READY_TIMEOUT = 60.0          # s after the last start before `clover up` gives up
+WAITING_EVERY = 10.0          # s between "waiting for ..." lines while not ready
 
 
 def register(subparsers) -> None:
@@ -41,6 +51,7 @@ class ChildSpec:
     name: str
     argv: list[str]
     ready_path: Path | None = None
+    node: str = ''                # fully qualified node name that reports its readiness
 
 
 def build_commands(args, run_dir: Path) -> list[ChildSpec]:
@@ -53,17 +64,23 @@ def build_commands(args, run_dir: Path) -> list[ChildSpec]:
     commands = []
     if args.sim:
         link = run_dir / 'clover-pty'
-        commands.append(ChildSpec('sim', [py, '-m', 'clover_sim.node', *ros, '-p', f'link:={link}'], link))
+        commands.append(ChildSpec('sim', [py, '-m', 'clover_sim.node', *ros, '-p', f'link:={link}'], link,
+                                  names.qualified(names.SIM_NODE)))
         port = str(link)
     else:
         port = args.port
-    commands.append(ChildSpec('driver', [py, '-m', 'clover_driver.node', *ros, '-p', f'port:={port}']))
-    commands.append(ChildSpec('analysis', [py, '-m', 'clover_analysis.node', *ros]))
+    commands.append(ChildSpec('driver', [py, '-m', 'clover_driver.node', *ros, '-p', f'port:={port}'],
+                              node=names.qualified(names.DRIVER_NODE)))
+    commands.append(ChildSpec('analysis', [py, '-m', 'clover_analysis.node', *ros],
+                              node=names.qualified(names.ANALYSIS_NODE)))
     if args.record:
         out = Path(args.record)
         out.mkdir(parents=True, exist_ok=True)
         path = out / time.strftime('clover-%Y%m%d-%H%M%S.mcap')
-        commands.append(ChildSpec('record', [py, '-m', 'clover_bringup.cli', 'record', str(path)]))
+        topics = names.DRIVER_TOPICS + names.ANALYSIS_TOPICS + (names.SIM_TOPICS if args.sim else ())
+        commands.append(ChildSpec('record', [py, '-m', 'clover_bringup.cli', 'record', str(path), '--expect',
+                                             *[names.qualified(t) for t in topics]],
+                                  node='/' + RECORDER_NODE))
     return commands
 
 
@@ -72,16 +89,55 @@ def run(args) -> int:
         run_dir = Path(args.run_dir) if args.run_dir else Path(tmp)
         run_dir.mkdir(parents=True, exist_ok=True)
         commands = build_commands(args, run_dir)
-        sup = Supervisor()
+        sup = Supervisor(env={**os.environ, STACK_ENV: 'clover up'})
         previous = {s: signal.signal(s, sup.request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
+        monitor = None
         try:
+            from .stack_ready import StackMonitor
+            announced = threading.Event()
+
+            def on_change(ready: bool, text: str) -> None:
+                if announced.is_set():      # after the first "ready": say every change
+                    sup.say(text if not ready else text + ' (again)')
+            monitor = StackMonitor({spec.name: spec.node for spec in commands}, on_change)
             for spec in commands:
+                if sup.stopping:
+                    break
                 ready = (lambda child, p=spec.ready_path: p.exists()) if spec.ready_path else None
                 sup.start(spec.name, spec.argv, ready=ready)
-            sup.say('ready: ' + ', '.join(spec.name for spec in commands) + ' (Ctrl-C stops)')
-            status = sup.wait()
+            status = _wait_ready(sup, monitor)
+            if status is None:
+                sup.say(monitor.text() + ' (Ctrl-C stops)')
+                announced.set()
+                status = sup.wait()
         finally:
+            if monitor is not None:
+                monitor.stopping()
             sup.stop_all(STOP_ORDER)
+            if monitor is not None:
+                monitor.close()
             for s, handler in previous.items():
                 signal.signal(s, handler)
     return status
+
+
+def _wait_ready(sup: Supervisor, monitor) -> int | None:
+    """Wait until every node reports ready (None), a stop is asked for (0), a child dies or the
+    stack is not ready after READY_TIMEOUT (1, with the reason)."""
+    t0 = time.monotonic()
+    next_note = t0 + WAITING_EVERY
+    while not monitor.ready.wait(0.2):
+        if sup.stopping:
+            return 0
+        dead = sup.dead_child()
+        if dead is not None:
+            sup.say(f'{dead.name} exited with status {dead.proc.returncode} while starting: stopping the stack')
+            return 1
+        now = time.monotonic()
+        if now - t0 > READY_TIMEOUT:
+            sup.say(f'{monitor.text()} after {READY_TIMEOUT:g} s: stopping the stack')
+            return 1
+        if now >= next_note:
+            sup.say(monitor.text())
+            next_note = now + WAITING_EVERY
+    return None

@@ -21,6 +21,7 @@ from sensor_msgs.msg import Imu, MagneticField, Temperature, TimeReference
 from std_srvs.srv import SetBool, Trigger
 
 from clover_msgs_py.contract import names, qos
+from clover_msgs_py.contract.readiness import ReadinessReporter
 from clover_msgs_py.contract.convert import (ImuConverter, ImuNoise, mag_message, robot_event_message,
                                              temperature_message, time_from_ns)
 from clover_msgs_py.protocol import (ArmCmd, DisarmCmd, EstopCmd, Event, ImuAux, ImuSample, ReelStop,
@@ -32,6 +33,7 @@ from .health import fault_names, link_health
 from .robot_link import LinkState, RobotLink
 
 RUNTIME_PARAMETERS = ('wind_speed', 'wind_max_duration')   # the rest is read at start
+STREAMING_WINDOW = 0.5      # s: 'streaming' while an IMU sample was published this recently
 
 RESULT_TEXT = {
     Result.BAD_STATE: 'not allowed in the robot state {state}',
@@ -73,8 +75,10 @@ class DriverNode(Node):
         self.create_service(SetBool, names.SRV_STREAM, self._stream, callback_group=group)
         self._wind_lock = threading.Lock()
         self._rate_prev = (time.monotonic(), 0)
+        self._last_imu = -1e9          # monotonic time of the last IMU sample published
         self.link = RobotLink(self.config, self)
         self.create_timer(1.0 / self.config.diagnostics_rate, self._publish_diagnostics)
+        self.readiness = ReadinessReporter(self, self._readiness)
         self.link.start()
         self.get_logger().info(f'driver on {self.config.port} at {self.config.baud} baud')
 
@@ -100,6 +104,11 @@ class DriverNode(Node):
         raw, data = self._imu_converter(sample, stamp_ns)
         self._pub_raw.publish(raw)
         self._pub_data.publish(data)
+        self._last_imu = time.monotonic()
+
+    def _readiness(self) -> dict[str, bool]:
+        return {'link up': self.link.state is LinkState.UP,
+                'streaming': time.monotonic() - self._last_imu < STREAMING_WINDOW}
 
     def on_aux(self, aux: ImuAux, stamp_ns: int) -> None:
         self._pub_mag.publish(mag_message(aux, stamp_ns, self.config.frame_id, self.noise))

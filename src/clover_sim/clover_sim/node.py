@@ -14,6 +14,7 @@ from std_srvs.srv import Trigger
 
 from clover_msgs_py.contract import names, qos
 from clover_msgs_py.contract.convert import report_status
+from clover_msgs_py.contract.readiness import ReadinessReporter
 from clover_msgs_py.errors import CloverError
 
 from . import sim_cli
@@ -59,6 +60,7 @@ class SimNode(Node):
         print(self.server.transport.path, flush=True)
         self._thread = threading.Thread(target=self.server.run, name='clover_sim', daemon=True)
         self._thread.start()
+        self.readiness = ReadinessReporter(self, lambda: {'serving the link': self._thread.is_alive()})
 
     def _publish_truth(self, truth: JumpTruth) -> None:
         status = report_status(truth.report(), name=f'{names.SIM_NODE}: truth', hardware_id='clover_sim')

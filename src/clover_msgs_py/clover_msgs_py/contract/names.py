@@ -28,6 +28,11 @@ JUMP_REPORT = 'jump/report'          # diagnostic_msgs/DiagnosticStatus: one per
 JUMP_EFFICIENCY = 'jump/efficiency'  # std_msgs/Float64: efficiency of each jump, fraction 0..1
 JUMP_SESSION = 'jump/session'        # diagnostic_msgs/DiagnosticStatus: statistics over the session
 
+# readiness (contract/readiness.py): every node publishes its own; `clover up` the stack's
+READINESS = 'readiness'              # diagnostic_msgs/DiagnosticStatus per node, latched
+READY = 'ready'                      # diagnostic_msgs/DiagnosticArray from `clover up`, latched
+SRV_READY = 'ready'                  # std_srvs/Trigger from `clover up`: success = the stack is ready
+
 # published by the virtual robot
 SIM_TRUTH = 'sim/truth'              # diagnostic_msgs/DiagnosticStatus: true events and energies
 
@@ -42,6 +47,10 @@ SRV_STREAM = 'stream'                # std_srvs/SetBool
 # virtual robot services
 SRV_SIM_REDOCK = 'sim/redock'        # std_srvs/Trigger: the manual re-dock of the real robot
 
+# what each node publishes from its start (the recorder of `clover up` waits to match all of them)
+DRIVER_TOPICS = (IMU_DATA_RAW, IMU_DATA, IMU_MAG, IMU_TEMPERATURE, ROBOT_EVENTS, DIAGNOSTICS)
+ANALYSIS_TOPICS = (JUMP_EVENTS, JUMP_REPORT, JUMP_EFFICIENCY, JUMP_SESSION)
+SIM_TOPICS = (SIM_TRUTH,)
 
 
 def event_source(kind_name: str) -> str:

@@ -24,3 +24,10 @@ EVENTS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20,
 DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
+# readiness: latched, the last status per node is what counts
+READINESS_PUB = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                           reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+READINESS_SUB = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
+                           reliability=ReliabilityPolicy.RELIABLE,
+                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
