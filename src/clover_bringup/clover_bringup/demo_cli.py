@@ -46,14 +46,25 @@ def run(args) -> int:
         old.unlink()
     log_path = out / 'up.log'
     print(f'demo: starting virtual robot + driver + analysis + recorder (log: {log_path})', flush=True)
-    with open(log_path, 'w') as log:
-        up = subprocess.Popen([sys.executable, '-m', 'clover_bringup.cli', 'up', '--sim', '--record', str(out)],
-                              stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
-        try:
-            live, truth = _run_jump(args, up)
-        finally:
-            _stop(up)
+    previous = signal.signal(signal.SIGTERM, _interrupt)   # SIGTERM: the same clean stop as Ctrl-C
+    interrupted = False
+    try:
+        with open(log_path, 'w') as log:
+            up = subprocess.Popen([sys.executable, '-m', 'clover_bringup.cli', 'up', '--sim', '--record', str(out)],
+                                  stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+            try:
+                live, truth = _run_jump(args, up)
+            except KeyboardInterrupt:
+                interrupted = True
+            finally:
+                _stop(up)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     recordings = sorted(out.glob('clover-*.mcap'))
+    if interrupted:
+        print('demo: interrupted: the stack is stopped (reel stopped first)'
+              + (f', recording finalised: {recordings[-1]}' if recordings else ''), flush=True)
+        return 0
     if not recordings:
         raise DemoFailed(f'no recording in {out} (see {log_path})')
     recording = recordings[-1]
@@ -125,12 +136,19 @@ def _truth_from(recording: Path):
     return None
 
 
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
 def _stop(up: subprocess.Popen) -> None:
     """SIGINT `clover up` (it stops its children in a safe order), SIGKILL if it hangs."""
     if up.poll() is None:
         up.send_signal(signal.SIGINT)
+    while True:
         try:
             up.wait(30)
+            return
         except subprocess.TimeoutExpired:
             up.kill()
-            up.wait()
+        except KeyboardInterrupt:
+            continue      # a second Ctrl-C / SIGTERM: keep waiting for the clean stop

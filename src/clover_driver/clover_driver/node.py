@@ -17,11 +17,13 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import Imu, MagneticField, Temperature, TimeReference
 from std_srvs.srv import SetBool, Trigger
 
 from clover_msgs_py.contract import names, qos
 from clover_msgs_py.contract.readiness import ReadinessReporter
+from clover_msgs_py.contract.stopping import spin_until, stop_on_signals
 from clover_msgs_py.contract.convert import (ImuConverter, ImuNoise, mag_message, robot_event_message,
                                              temperature_message, time_from_ns)
 from clover_msgs_py.protocol import (ArmCmd, DisarmCmd, EstopCmd, Event, ImuAux, ImuSample, ReelStop,
@@ -229,8 +231,9 @@ class DriverNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Console entry point `clover_driver_node`."""
-    rclpy.init(args=sys.argv if argv is None else argv)
+    """Console entry point `clover_driver_node`; SIGINT/SIGTERM: reel stopped, link closed, exit 0."""
+    stop = stop_on_signals()
+    rclpy.init(args=sys.argv if argv is None else argv, signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = DriverNode()
     except DriverConfigError as exc:
@@ -240,11 +243,11 @@ def main(argv: list[str] | None = None) -> int:
     executor = MultiThreadedExecutor(num_threads=4)
     executor.add_node(node)
     try:
-        executor.spin()
+        spin_until(executor, stop, node.context)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        node.close()
+        node.close()          # while the context is valid: the link's last words still publish
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()

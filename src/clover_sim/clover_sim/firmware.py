@@ -72,6 +72,8 @@ class Firmware:
         self.truths: list[JumpTruth] = []
         self.tx_overflows = 0
         self.boot_ids: list[int] = []
+        self.heartbeat_gaps: list[float] = []   # s between consecutive HEARTBEATs, as received
+        self._last_heartbeat: float | None = None
         self._boot(t_boot)
 
     # ---- boot and clock ---------------------------------------------------------------------
@@ -103,6 +105,7 @@ class Firmware:
         self._wind_deadline = math.inf
         self._jump: JumpTimes | None = None
         self._jump_phase = 0          # 0 none, 1 released (takeoff due), 2 airborne (landing due)
+        self._last_heartbeat = None
         self.plant.stop_wind(t)
 
     def reboot(self, t: float) -> list[tuple[float, Message]]:
@@ -285,6 +288,9 @@ class Firmware:
                                       boot_id=self.boot_id, mcu_time_us=self.stamp(tx),
                                       state=int(self.state))))
         elif isinstance(msg, Heartbeat):
+            if self._last_heartbeat is not None:
+                self.heartbeat_gaps.append(t - self._last_heartbeat)
+            self._last_heartbeat = t
             out.append((tx, TimeEcho(pc_time_ns=msg.pc_time_ns, mcu_rx_us=self.stamp(t),
                                      mcu_tx_us=self.stamp(tx))))
         elif is_command(msg):

@@ -8,13 +8,15 @@ import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from std_srvs.srv import Trigger
 
 from clover_msgs_py.contract import names, qos
 from clover_msgs_py.contract.convert import report_status
 from clover_msgs_py.contract.readiness import ReadinessReporter
+from clover_msgs_py.contract.stopping import spin_until, stop_on_signals
 from clover_msgs_py.errors import CloverError
 
 from . import sim_cli
@@ -83,17 +85,25 @@ class SimNode(Node):
     def shutdown(self) -> None:
         self.server.stop()
         self._thread.join(2.0)
+        hb = self.server.heartbeat()
+        if hb['n']:
+            self.get_logger().info(f"heartbeat intervals seen by the robot: n {hb['n']}, p50 {hb['p50_ms']:.1f} ms, "
+                                   f"p99 {hb['p99_ms']:.1f} ms, max {hb['max_ms']:.1f} ms "
+                                   f"(watchdog {hb['watchdog_ms']:g} ms)")
         self.server.transport.remove_link()
         self.server.transport.close()
 
 
 def main(argv=None) -> int:
-    """Console script `clover_sim_node` (honours --ros-args)."""
-    rclpy.init(args=sys.argv if argv is None else argv)
+    """Console script `clover_sim_node` (honours --ros-args); SIGINT/SIGTERM: clean stop, exit 0."""
+    stop = stop_on_signals()
+    rclpy.init(args=sys.argv if argv is None else argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
         node = SimNode()
-        rclpy.spin(node)
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        spin_until(executor, stop, node.context)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except CloverError as exc:
@@ -101,10 +111,9 @@ def main(argv=None) -> int:
         return 2
     finally:
         if node is not None:
-            node.shutdown()
+            node.shutdown()    # the server thread ends before the context does
             node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+        rclpy.try_shutdown()
     return 0
 
 

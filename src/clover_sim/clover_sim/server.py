@@ -101,6 +101,15 @@ class SimServer:
                        interval_err_p99_ms=float(np.percentile(err, 99)))
         return out
 
+    def heartbeat(self) -> dict:
+        """HEARTBEAT intervals as the robot saw them (ms): n, p50, p99, max; the watchdog's limit."""
+        gaps = np.array(self.fw.heartbeat_gaps) * 1e3
+        out = {'n': int(gaps.size), 'watchdog_ms': float(self.fw.watchdog_ms)}
+        if gaps.size:
+            out.update(p50_ms=float(np.percentile(gaps, 50)), p99_ms=float(np.percentile(gaps, 99)),
+                       max_ms=float(gaps.max()))
+        return out
+
     def injected(self) -> dict:
         """Everything the fault injection did, per direction, plus link drops and reboots."""
         return {'tx': self.tx_inj.counts.to_dict(), 'rx': self.rx_inj.counts.to_dict(),
@@ -111,7 +120,7 @@ class SimServer:
     def write_truth(self) -> None:
         if self.config.truth_json:
             write_json(self.config.truth_json, self.fw.truths, self.injected(),
-                       {'timing': self.timing(), 'sim_time': self.t, 'device': self.transport.path,
+                       {'timing': self.timing(), 'heartbeat': self.heartbeat(), 'sim_time': self.t, 'device': self.transport.path,
                         'epoch_time_ns': self.epoch_time_ns, 'speed': self.config.speed,
                         **({'tx_imu': self.tx_imu} if self.config.tx_log else {})})
             self._truth_written = time.monotonic()

@@ -1,0 +1,28 @@
+"""Clean stop for the stack's nodes: SIGINT/SIGTERM end the spin, the node closes while its
+context is still valid (its threads stop publishing and logging first), then ROS shuts down.
+
+rclpy's own handlers shut the context down inside the signal, so a thread that still publishes
+(the driver's link, the virtual robot's server) meets "publisher's context is invalid". Nodes
+init rclpy with `signal_handler_options=SignalHandlerOptions.NO` and use these instead.
+"""
+from __future__ import annotations
+
+import signal
+import threading
+
+
+def stop_on_signals() -> threading.Event:
+    """An Event set by SIGINT or SIGTERM (call from the main thread)."""
+    stop = threading.Event()
+
+    def handler(signum, frame) -> None:
+        stop.set()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, handler)
+    return stop
+
+
+def spin_until(executor, stop: threading.Event, context=None, period: float = 0.1) -> None:
+    """Spin `executor` until `stop` is set (or the context goes away)."""
+    while not stop.is_set() and (context is None or context.ok()):
+        executor.spin_once(timeout_sec=period)
