@@ -4,7 +4,11 @@ A firehose peer in this process plays the robot on a pty: it answers the handsha
 heartbeats and writes IMU frames stamped with this machine's clock (MCU clock = PC clock, so the
 driver's stamp is the frame's write time to within the clock sync's error, ~0.1 ms on a pty).
 1. Latency at 150 Hz: subscriber receive time minus stamp, p50/p99 (target p99 <= 3 ms).
-2. Throughput: paced IMU streams of rising rate; the highest rate the subscriber receives with no
+2. Heartbeat intervals as the robot (the peer) sees them, during a 150 Hz stream, quiet and with
+   two CPU hogs (`while True: pass`) running: p50 / p99 / max (target max <= 150 ms, the robot's
+   watchdog trips at 300 ms). The peer's own thread competes with the hogs too, as a slow MCU
+   would not: the figure is an upper bound of what the driver does.
+3. Throughput: paced IMU streams of rising rate; the highest rate the subscriber receives with no
    loss. A bare pyserial read + Deframer loop in another process reads N frames written back to
    back; ratio driver / bare (targets: >= 0.5 and >= 1500 frames/s with no loss).
 Run: .venv/bin/python bench/driver.py [--json]   (uses LOCALHOST discovery and a private domain)
@@ -35,6 +39,9 @@ RATIO_TARGET = 0.5
 N_THROUGHPUT = 20_000
 RATES = (500, 1000, 1500, 2000, 3000, 4000, 6000, 8000)
 SWEEP_SECONDS = 3.0
+HEARTBEAT_SECONDS = 15.0
+HEARTBEAT_TARGET_MS = 150.0
+HOG = 'while True: pass'
 
 
 class Firehose:
@@ -48,6 +55,7 @@ class Firehose:
         self._seq = 0
         self._lock = threading.Lock()
         self._stop = False
+        self.heartbeats: list[float] = []      # monotonic arrival time of each HEARTBEAT
         threading.Thread(target=self._serve, daemon=True).start()
 
     def _write(self, msg) -> None:
@@ -68,6 +76,7 @@ class Firehose:
                 if isinstance(m, Hello):
                     self._write(HelloReply(PROTOCOL_VERSION, 1, 0, 0, 0xB0B, now_us, 1))
                 elif isinstance(m, Heartbeat):
+                    self.heartbeats.append(time.monotonic())
                     self._write(TimeEcho(m.pc_time_ns, now_us, now_us))
                 elif is_command(m):
                     self._write(Ack(int(m.TYPE), m.cmd_id, int(Result.OK)))
@@ -162,6 +171,15 @@ def bare_throughput(n: int) -> float:
     return n / (t_end - t0)
 
 
+def heartbeat_gaps(fh: Firehose, seconds: float) -> dict:
+    """Stream IMU at 150 Hz for `seconds`; the HEARTBEAT intervals the peer saw meanwhile (ms)."""
+    n0 = len(fh.heartbeats)
+    fh.stream(150, seconds)
+    gaps = np.diff(np.array(fh.heartbeats[n0:])) * 1e3
+    return {'n': int(gaps.size), 'p50': float(np.percentile(gaps, 50)), 'p99': float(np.percentile(gaps, 99)),
+            'max': float(gaps.max())}
+
+
 def measure() -> dict:
     fh = Firehose()
     driver = subprocess.Popen([sys.executable, '-m', 'clover_driver.node', '--ros-args', '-p', f'port:={fh.path}',
@@ -179,6 +197,17 @@ def measure() -> dict:
         print(f'latency at 150 Hz, serial write -> subscriber ({len(got)} samples): '
               f'p50 {np.percentile(lat, 50):.2f} ms, p99 {np.percentile(lat, 99):.2f} ms, '
               f'max {lat.max():.2f} ms (target p99 <= {LATENCY_TARGET_MS:g} ms)')
+        hb_quiet = heartbeat_gaps(fh, HEARTBEAT_SECONDS)
+        hogs = [subprocess.Popen([sys.executable, '-c', HOG]) for _ in range(2)]
+        try:
+            hb_hogs = heartbeat_gaps(fh, HEARTBEAT_SECONDS)
+        finally:
+            for h in hogs:
+                h.kill()
+                h.wait()
+        for name, hb in (('quiet', hb_quiet), ('two CPU hogs', hb_hogs)):
+            print(f'heartbeat intervals at the robot, {name} ({hb["n"]}): p50 {hb["p50"]:.1f} ms, '
+                  f'p99 {hb["p99"]:.1f} ms, max {hb["max"]:.1f} ms (target max <= {HEARTBEAT_TARGET_MS:g} ms)')
         sustained = 0
         for rate in RATES:                        # paced streams: the highest rate with no loss
             sub.dump()
@@ -199,6 +228,7 @@ def measure() -> dict:
     bare_rate = bare_throughput(N_THROUGHPUT)
     return {'latency_samples': len(got), 'lat_p50_ms': float(np.percentile(lat, 50)),
             'lat_p99_ms': float(np.percentile(lat, 99)), 'lat_max_ms': float(lat.max()),
+            'hb_quiet': hb_quiet, 'hb_hogs': hb_hogs,
             'offered': offered, 'sustained_fps': sustained, 'bare_fps': bare_rate,
             'ratio': sustained / bare_rate}
 
@@ -215,6 +245,10 @@ def figures(r: dict) -> list:
         figure('driver: serial write -> subscriber latency at 150 Hz, p50 / p99',
                f'{r["lat_p50_ms"]:.2f} / {r["lat_p99_ms"]:.2f} ms', f'p99 <= {LATENCY_TARGET_MS:g} ms',
                r['lat_p99_ms'] <= LATENCY_TARGET_MS, r['lat_p99_ms']),
+        *[figure(f'driver: heartbeat interval at the robot, {name}: p50 / p99 / max',
+                 f'{hb["p50"]:.1f} / {hb["p99"]:.1f} / {hb["max"]:.1f} ms', f'max <= {HEARTBEAT_TARGET_MS:g} ms',
+                 hb['max'] <= HEARTBEAT_TARGET_MS, hb['max'])
+          for name, hb in (('quiet', r['hb_quiet']), ('two CPU hogs', r['hb_hogs']))],
         figure('driver: highest paced IMU rate with no loss', f'{r["sustained_fps"]:,} frames/s',
                f'>= {SUSTAINED_TARGET}', r['sustained_fps'] >= SUSTAINED_TARGET, r['sustained_fps']),
         figure('driver: ratio driver / bare pyserial+Deframer loop',

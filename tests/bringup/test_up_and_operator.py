@@ -17,9 +17,11 @@ def up(domain: int, *args: str) -> NodeProcess:
 
 
 def wait_ready(domain: int, stack: NodeProcess) -> None:
-    wait_until(lambda: '] ready:' in stack.output() or not stack.alive(), 40, 'clover up ready')
+    """`clover up` printed ready, and says so on clover/ready (every node connected)."""
+    wait_until(lambda: '[up] ready:' in stack.output() or not stack.alive(), 90, 'clover up ready')
     assert stack.alive(), stack.output()[-2000:]
-    wait_until(lambda: clover(domain, 'ping').returncode == 0, 30, 'ping through the stack')
+    r = clover(domain, 'ready', '--timeout', '30', '--json')
+    assert r.returncode == 0 and json.loads(r.stdout)['success'], r.stdout + r.stderr
 
 
 def test_jump_matches_truth_and_the_recording(tmp_path):

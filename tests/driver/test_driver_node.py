@@ -167,7 +167,12 @@ def test_link_drops_reconnect_within_two_seconds(domain, tmp_path):
         stamps = np.array([ns_from_time(m.header.stamp) for m in raw]) / 1e9
         gaps = np.diff(stamps)
         link_down = 0.5
-        assert (gaps > 0.2).sum() == 5, sorted(gaps)[-7:]
+        # the drops come at sim time 2, 4, .. 10 s; on a loaded machine the first may come before
+        # this client's subscription matched: count only the drops after the first sample seen
+        epoch = sim.truth()['epoch_time_ns'] / 1e9
+        seen = sum(1 for k in range(1, 6) if epoch + 2.0 * k > stamps[0])
+        assert seen >= 4, (stamps[0] - epoch)
+        assert (gaps > 0.2).sum() == seen, sorted(gaps)[-7:]
         assert gaps.max() < link_down + 2.0
         assert drv.alive()
 

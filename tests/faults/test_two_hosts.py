@@ -245,7 +245,10 @@ def test_driver_and_operator_on_two_hosts_survive_a_5s_link_cut(hosts, tmp_path)
                       ('echo', stream.proc.pid)):
         assert shm_segments(pid) == [], (name, shm_segments(pid))
 
-    # the experiment from the operator side: services, robot events and the analysis over the link
+    # the experiment from the operator side: services, robot events and the analysis over the link,
+    # once the driver and the analysis node (across the veth) both report ready
+    r = hosts.clover('ready', '--nodes', 'clover_driver', 'clover_analysis', '--timeout', '60')
+    assert r.returncode == 0, r.stdout + r.stderr + driver.output()[-1500:] + analysis.output()[-1500:]
     r = hosts.clover('jump', '--json', '--timeout', '60')
     assert r.returncode == 0, r.stderr + driver.output()[-1500:] + analysis.output()[-1500:]
     live = json.loads(r.stdout)

@@ -1,4 +1,4 @@
-"""Operator commands: `clover ping | status | arm | disarm | wind | stop | estop | redock | echo | topics`.
+"""Operator commands: `clover ping | status | ready | arm | disarm | wind | stop | estop | redock | echo | topics`.
 
 Each is a short rclpy client of the driver's std_srvs services (docs/interfaces.md). Exit
 status: 0 done, 1 the robot or the link said no, 2 bad input. `clover jump` is in jump_cli.py.
@@ -20,7 +20,7 @@ from clover_msgs_py.contract.convert import jump_report_from_status
 from clover_msgs_py.errors import InputError
 
 from .message_text import message_to_dict
-from .ros_client import OperatorClient, wait_for
+from .ros_client import NotReady, OperatorClient, wait_for
 
 ERROR_LEVEL = 2    # diagnostic_msgs/DiagnosticStatus.ERROR (a bytes constant in rclpy)
 
@@ -55,6 +55,15 @@ def register(subparsers) -> None:
     _common(p)
     p.add_argument('--timeout', type=float, default=5.0, help='wait this long for /diagnostics')
     p.set_defaults(func=_status)
+    p = subparsers.add_parser('ready', help='wait until the stack (or the given nodes) report ready',
+                              description='Wait for `clover up`\'s clover/ready (or, with --nodes, for those '
+                                          'nodes\' clover/readiness) to say ready; exit 1 with what is '
+                                          'missing after --timeout.')
+    _common(p)
+    p.add_argument('--nodes', nargs='+', metavar='NODE',
+                   help='node names (e.g. clover_driver clover_analysis) instead of the whole stack')
+    p.add_argument('--timeout', type=float, default=60.0, help='give up after S s (default 60)')
+    p.set_defaults(func=_ready)
     p = subparsers.add_parser('echo', help='print messages of a topic')
     _common(p)
     p.add_argument('topic', help='absolute, or relative to the namespace (e.g. imu/data_raw)')
@@ -65,6 +74,17 @@ def register(subparsers) -> None:
     p = subparsers.add_parser('topics', help='list topics and their types')
     _common(p)
     p.set_defaults(func=_topics)
+
+
+def _ready(args) -> int:
+    if not args.timeout > 0:
+        raise InputError('--timeout must be positive')
+    with OperatorClient(args.namespace) as client:
+        try:
+            text = client.wait_ready(args.timeout, stack=None if args.nodes else True, nodes=args.nodes)
+        except NotReady as exc:
+            return _print_result(args, False, str(exc))
+    return _print_result(args, True, text)
 
 
 def _common(p: argparse.ArgumentParser) -> None:

@@ -53,11 +53,22 @@ def format_status(path: str, status: RecorderStatus) -> str:
             f'{status.duration:.1f} s, {status.topics} topics')
 
 
+def _executor(context):
+    """rclpy's EventsExecutor when it exists (no wait set rebuilt per message: a fraction of the
+    SingleThreadedExecutor's CPU at 300+ messages/s), else the SingleThreadedExecutor."""
+    try:
+        from rclpy.experimental import EventsExecutor
+    except ImportError:
+        from rclpy.executors import SingleThreadedExecutor
+        return SingleThreadedExecutor(context=context)
+    return EventsExecutor(context=context)
+
+
 def run(args) -> int:
     if not args.out.endswith('.mcap'):
         raise InputError(f'{args.out}: the output file name must end in .mcap')
     import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException
 
     from clover_msgs_py.contract.readiness import ReadinessReporter
 
@@ -77,7 +88,7 @@ def run(args) -> int:
                                   chunk_interval=args.chunk_interval,
                                   compression=args.compression, on_status=show, expect=args.expect)
         ReadinessReporter(node, recorder.readiness, topic=names.qualified(names.READINESS))
-        executor = SingleThreadedExecutor(context=context)
+        executor = _executor(context)
         executor.add_node(node)
         deadline = None if args.duration is None else time.monotonic() + args.duration
         try:

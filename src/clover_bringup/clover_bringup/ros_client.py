@@ -142,12 +142,13 @@ class OperatorClient:
         return got
 
     def wait_ready(self, timeout: float, stack: bool | None = None,
-                   progress: Callable[[float], None] | None = None) -> str:
+                   progress: Callable[[float], None] | None = None, nodes: list[str] | None = None) -> str:
         """Wait until the stack reports ready; return its text, raise NotReady after `timeout`.
 
         Ready means: `clover/ready` (latched, from `clover up`) says so. With `stack` None the
         driver's own readiness (`clover/readiness`) is enough when it was not started by
-        `clover up` (nodes started by hand); `stack` True insists on `clover up`.
+        `clover up` (nodes started by hand); `stack` True insists on `clover up`. With `nodes`
+        (names relative to the namespace): each of those nodes' own readiness, nothing else.
         """
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
@@ -158,8 +159,21 @@ class OperatorClient:
         node_msgs = self.collect(DiagnosticStatus, names.READINESS, qos.READINESS_SUB)
         driver = names.qualified(names.DRIVER_NODE, self.namespace)
         last = ['nothing heard on clover/ready or clover/readiness (is `clover up` running in this ROS domain?)']
+        wanted = [names.qualified(n, self.namespace) for n in (nodes or [])]
+
+        def check_nodes():
+            latest = {m.name: Readiness.from_status(m) for m in list(node_msgs)}
+            waiting = []
+            for n in wanted:
+                r = latest.get(n)
+                if r is None or not r.ready:
+                    waiting.append(f'{n}: {r.text() if r else "no readiness heard"}')
+            last[0] = '; '.join(waiting)
+            return None if waiting else 'ready: ' + ', '.join(wanted)
 
         def check():
+            if nodes:
+                return check_nodes()
             if stack_msgs:
                 ok, text = stack_ready(stack_msgs[-1])
                 last[0] = text
