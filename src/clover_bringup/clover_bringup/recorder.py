@@ -206,7 +206,7 @@ class Recorder:
     def readiness(self) -> dict[str, bool]:
         """'<topic> matched' for each expected topic: subscribed, and matched to a publisher.
 
-        While one is missing, discovery runs at each check (the reporter's 0.1 s), not only on
+        While one is missing, discovery runs at each check (the reporter's 0.2 s), not only on
         the slower discovery timer, so the recorder is ready as soon as DDS allows."""
         subs = self._subs
         if not self._closed and any(t not in subs for t in self.expected):

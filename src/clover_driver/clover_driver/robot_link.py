@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import queue
+import select
 import threading
 import time
 from typing import Callable, Protocol
@@ -26,7 +27,8 @@ from .session import (AuxOut, CommandDone, EventOut, HelloOut, ImuOut, LinkOut, 
 __all__ = ['LinkListener', 'LinkState', 'LinkStats', 'RobotLink']
 
 log = logging.getLogger(__name__)
-READ_TIMEOUT = 0.01          # s: the I/O loop's tick when the line is quiet
+READ_TIMEOUT = 0.01          # s: the port's read timeout (ports without a file descriptor)
+MAX_WAIT = 0.02              # s: the I/O loop waits for bytes until the session's next deadline, at most this
 PORT_ERRORS = (serial.SerialException, OSError, TypeError, AttributeError)
 # TypeError/AttributeError: pyserial's posix read after the fd vanished
 
@@ -151,7 +153,7 @@ class RobotLink:
                     self._stop.wait(min(0.05, wait))
                 continue
             try:
-                data = port.read(port.in_waiting or 1)
+                data = self._read(port)
             except PORT_ERRORS as exc:
                 self._lose(self._loss_on_write or f'read failed: {exc}')
                 continue
@@ -167,6 +169,21 @@ class RobotLink:
             self._deliver(events)
             if close:
                 self._lose(close)
+
+    def _read(self, port) -> bytes:
+        """What the port has, waiting at most until the session's next deadline (MAX_WAIT)."""
+        try:
+            fd = port.fileno()
+        except (AttributeError, NotImplementedError, OSError, ValueError, serial.SerialException):
+            fd = None
+        if fd is None:     # e.g. loop://: the port's own 10 ms read timeout paces the loop
+            return port.read(port.in_waiting or 1)
+        with self._lock:
+            wait = self.session.next_deadline() - time.monotonic()
+        ready, _, _ = select.select([fd], [], [], max(0.0, min(MAX_WAIT, wait)))
+        if not ready:
+            return b''
+        return port.read(port.in_waiting or 1)   # readable but empty: pyserial raises (hang-up)
 
     def _open(self) -> None:
         cfg = self.config

@@ -24,7 +24,7 @@ from .firmware import Firmware, FirmwareConfig, framing_of
 from .jump_profile import JumpProfile
 from .truth import JumpTruth, write_json
 
-MAX_SLEEP = 0.005     # s of wall time between polls of the link at most
+MAX_SLEEP = 0.02      # s of wall time between polls at most (the link's fd and stdin wake the loop)
 
 
 @dataclass(frozen=True)

@@ -121,7 +121,7 @@ class ReadinessReporter:
     """Node side: evaluates `check()` (condition name -> bool) every `period` s and publishes
     the node's Readiness on `topic` (latched) whenever it changes."""
 
-    def __init__(self, node, check: Callable[[], dict[str, bool]], period: float = 0.1,
+    def __init__(self, node, check: Callable[[], dict[str, bool]], period: float = 0.2,
                  topic: str = names.READINESS) -> None:
         from .qos import READINESS_PUB
         self._node = node
