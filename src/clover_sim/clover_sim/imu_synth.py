@@ -1,9 +1,12 @@
 """Synthetic BNO055 on the upper plate: specific force, gyro, mag, quaternion, temperature.
 
-The true specific force (plant) is sampled at an internal 1 kHz, passed through the sensor's
-2nd-order Butterworth low-pass (62.5 Hz, scipy.signal), decimated to the output rate, given
-white noise, clipped at the configured range (SatFlag set) and quantized to raw BNO055 units.
-Time stamps come from McuClock: the MCU's uint32 microsecond counter with offset and drift.
+The true body-frame specific force (plant, 3 axes) is rotated into the tilted sensor frame,
+sampled at an internal 1 kHz, clipped at the range (the ADC saturates BEFORE the digital
+filter), passed through the sensor's 2nd-order Butterworth low-pass (62.5 Hz, scipy.signal),
+decimated to the output rate, given white noise and quantized to raw BNO055 units (SatFlag
+when an output axis is at the range). `sensor_chain` is the same chain on whole arrays (the
+domain-randomisation generator, clover_sim.domain). Time stamps come from McuClock: the MCU's
+uint32 microsecond counter with offset and drift.
 """
 from __future__ import annotations
 
@@ -35,7 +38,8 @@ class ImuConfig:
     mag_noise: float = 0.3           # uT
     vibration_g: float = 0.06        # g, motor vibration amplitude at full reel speed
     vibration_hz: float = 47.0       # Hz
-    tilt: float = math.radians(1.5)  # rad, constant tilt of the sensor about x
+    tilt: float = math.radians(1.5)  # rad, mounting tilt of the sensor (domain range 0..25 deg)
+    tilt_azimuth: float = 0.0        # rad, axis of the tilt in the plate plane (0 = about x)
     mag_field: tuple[float, float, float] = (20.0, 2.0, -42.0)   # uT in the sensor frame
     temperature_c: float = 26.0
 
@@ -49,6 +53,42 @@ class ImuConfig:
         for name in ('accel_noise', 'gyro_noise', 'mag_noise', 'vibration_g'):
             if not getattr(self, name) >= 0:
                 raise SimInputError(f'{name} must be >= 0')
+        if not 0 <= self.tilt <= math.pi / 2:
+            raise SimInputError(f'tilt {self.tilt:g} rad is not in 0..pi/2')
+
+    def rotation(self) -> np.ndarray:
+        """R such that a_sensor = a_body @ R (tilt about the in-plane axis at tilt_azimuth)."""
+        return tilt_matrix(self.tilt, self.tilt_azimuth)
+
+
+def tilt_matrix(tilt: float, azimuth: float) -> np.ndarray:
+    """Row-vector rotation: body-frame vectors @ R = sensor-frame vectors (Rodrigues)."""
+    n = np.array([math.cos(azimuth), math.sin(azimuth), 0.0])
+    K = np.array([[0, -n[2], n[1]], [n[2], 0, -n[0]], [-n[1], n[0], 0]])
+    Rot = np.eye(3) + math.sin(tilt) * K + (1 - math.cos(tilt)) * (K @ K)
+    return Rot      # (v @ Rot) = Rot^T v: the sensor frame is the body frame rotated by +tilt
+
+
+def sensor_chain(f_body: np.ndarray, t0: float, rate_hz: float, phase: float, rng,
+                 config: 'ImuConfig', rotation: np.ndarray | None = None):
+    """Whole-array BNO055 chain: body-frame force at INTERNAL_RATE from t0 -> (t, accel, sat).
+
+    Rotation into the sensor frame, clip at the range, 62.5 Hz Butterworth, sampling at
+    t0 + phase + k / rate_hz (the latest internal sample), white noise, 0.01 m/s^2 quantisation.
+    """
+    R = config.rotation() if rotation is None else rotation
+    lim = config.accel_range_g * STANDARD_GRAVITY
+    x = np.clip(f_body @ R, -lim, lim)
+    sos = signal.butter(2, config.lowpass_hz, fs=INTERNAL_RATE, output='sos')
+    zi = signal.sosfilt_zi(sos)[:, :, None] * x[0][None, None, :]
+    y, _ = signal.sosfilt(sos, x, axis=0, zi=zi)
+    n_out = int((len(x) / INTERNAL_RATE - phase) * rate_hz)
+    t = t0 + phase + np.arange(max(n_out, 0)) / rate_hz
+    idx = np.minimum(np.floor((t - t0) * INTERNAL_RATE + 1e-9).astype(np.int64), len(y) - 1)
+    a = y[idx] + rng.normal(0.0, config.accel_noise, (len(idx), 3))
+    a = np.clip(np.round(a * ACCEL_LSB_PER_MPS2) / ACCEL_LSB_PER_MPS2, -lim, lim)
+    sat = (np.abs(a) >= lim).any(axis=1)
+    return t, a, sat
 
 
 @dataclass(frozen=True)
@@ -74,15 +114,17 @@ class ImuSynth:
         self._sos = signal.butter(2, self.config.lowpass_hz, fs=INTERNAL_RATE, output='sos')
         self._zi = None
         self._t_int = None            # next internal sample time
-        self._last = STANDARD_GRAVITY
+        self._last = np.array([0.0, 0.0, STANDARD_GRAVITY])
+        self._R = self.config.rotation()
         self.accel_range_g = float(self.config.accel_range_g)   # SET_PARAM ACCEL_RANGE_G changes it
 
-    def _filtered(self, t: float, plant) -> tuple[float, float]:
-        """Run the internal 1 kHz chain up to t; (low-passed specific force, vibration level)."""
+    def _filtered(self, t: float, plant) -> tuple[np.ndarray, float]:
+        """Run the internal 1 kHz chain up to t; (low-passed sensor-frame force, vibration level)."""
         dt = 1.0 / INTERNAL_RATE
+        lim = self.accel_range_g * STANDARD_GRAVITY
         if self._t_int is None:
-            g = float(plant.specific_force(np.array([t]))[0])
-            self._zi = signal.sosfilt_zi(self._sos) * g
+            f0 = np.clip(plant.specific_force(np.array([t]))[0] @ self._R, -lim, lim)
+            self._zi = signal.sosfilt_zi(self._sos)[:, :, None] * f0[None, None, :]
             self._t_int = t
         n = int((t - self._t_int) / dt) + 1
         if n <= 0:
@@ -92,9 +134,10 @@ class ImuSynth:
         c = self.config
         vib = plant.vibration(ts)
         x = plant.specific_force(ts)
-        x = x + vib * c.vibration_g * STANDARD_GRAVITY * np.sin(2 * math.pi * c.vibration_hz * ts)
-        y, self._zi = signal.sosfilt(self._sos, x, zi=self._zi)
-        self._last = float(y[-1])
+        x[:, 2] += vib * c.vibration_g * STANDARD_GRAVITY * np.sin(2 * math.pi * c.vibration_hz * ts)
+        x = np.clip(x @ self._R, -lim, lim)           # the ADC clips before the digital filter
+        y, self._zi = signal.sosfilt(self._sos, x, axis=0, zi=self._zi)
+        self._last = y[-1].copy()
         return self._last, float(vib[-1])
 
     def sample(self, t: float, plant, t_us: int) -> ImuSample:
@@ -102,9 +145,8 @@ class ImuSynth:
         c = self.config
         f, vib = self._filtered(t, plant)
         rng = self._rng
-        fy = f * math.sin(c.tilt) + rng.normal(0.0, c.accel_noise)
-        fz = f * math.cos(c.tilt) + rng.normal(0.0, c.accel_noise)
-        fx = rng.normal(0.0, c.accel_noise) + vib * 0.3 * c.vibration_g * STANDARD_GRAVITY * rng.standard_normal()
+        fx, fy, fz = f + rng.normal(0.0, c.accel_noise, 3)
+        fx += vib * 0.3 * c.vibration_g * STANDARD_GRAVITY * rng.standard_normal()
         limit = self.accel_range_g * STANDARD_GRAVITY
         sat = SatFlag.NONE
         raw = []
@@ -121,8 +163,9 @@ class ImuSynth:
                 w = math.copysign(GYRO_RANGE, w)
             gyro.append(int(round(w * GYRO_LSB_PER_RADPS)))
         qw = int(round(math.cos(c.tilt / 2) * QUAT_LSB_PER_UNIT))
-        qx = int(round(math.sin(c.tilt / 2) * QUAT_LSB_PER_UNIT))
-        return ImuSample(t_us=t_us, qw=qw, qx=-qx, qy=0, qz=0, gx=gyro[0], gy=gyro[1], gz=gyro[2],
+        qx = int(round(math.sin(c.tilt / 2) * math.cos(c.tilt_azimuth) * QUAT_LSB_PER_UNIT))
+        qy = int(round(math.sin(c.tilt / 2) * math.sin(c.tilt_azimuth) * QUAT_LSB_PER_UNIT))
+        return ImuSample(t_us=t_us, qw=qw, qx=-qx, qy=-qy, qz=0, gx=gyro[0], gy=gyro[1], gz=gyro[2],
                          ax=raw[0], ay=raw[1], az=raw[2], sat=int(sat))
 
     def aux(self, t_us: int) -> ImuAux:
@@ -159,7 +202,7 @@ def synthesize_session(jumps: int = 1, *, params=None, imu: ImuConfig = ImuConfi
     if jumps < 1:
         raise SimInputError('jumps must be >= 1')
     params = params if params is not None else jump_profile.load()
-    profile = jump_profile.build_profile(params, contact=contact or jump_profile.ContactModel())
+    profile = jump_profile.build_profile(params, contact=contact or jump_profile.MechConfig())
     extra = {} if reel_max_speed is None else {'reel_max_speed': reel_max_speed}
     fw_cfg = FirmwareConfig(imu=imu, clock=clock, seed=seed, watchdog_ms=600000.0, **extra)
     fw = Firmware(fw_cfg, profile)

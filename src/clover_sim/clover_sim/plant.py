@@ -80,9 +80,10 @@ class Plant:
         self.docked = True
 
     def specific_force(self, t: np.ndarray) -> np.ndarray:
-        """True upward specific force of the upper plate (m/s^2) at true times t."""
+        """(len(t), 3) true body-frame specific force of the upper plate (m/s^2) at true times t."""
         g = self.profile.params.g
-        out = np.full(t.shape, g)
+        out = np.zeros((len(t), 3))
+        out[:, 2] = g
         for jump in self.jumps[-2:]:
             rel = t - jump.t_release
             m = (rel >= 0) & (rel < jump.profile.duration)
