@@ -23,9 +23,9 @@ from clover_msgs_py.errors import CloverError
 from .detector import DetectorConfig, RobotFigures, StreamingDetector, session_stats
 from .errors import AnalysisInputError
 
-THRESHOLDS = ('freefall_g', 'min_flight', 'max_flight', 'push_g', 'min_push', 'takeoff_level_g',
-              'landing_level_g', 'landing_step_g', 'release_level_g', 'accel_range_g',
-              'lowpass_hz', 'settle')
+THRESHOLDS = ('push_g', 'min_push', 'max_push_time', 'release_level_g', 'rest_window',
+              'rest_tolerance_g', 'freefall_g', 'quiet_window', 'min_flight', 'max_flight',
+              'takeoff_level_g', 'landing_level_g', 'accel_range_g', 'lowpass_hz', 'settle')
 
 
 class AnalysisNode(Node):

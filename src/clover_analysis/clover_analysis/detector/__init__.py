@@ -25,7 +25,7 @@ def analyze_arrays(stamps_ns, accel, sat=None, figures: RobotFigures | None = No
     """Reports of every jump in arrays of stamps (ns), accel (N,3) m/s^2 and saturation flags."""
     figures = figures or RobotFigures.load()
     trace = prepare(stamps_ns, accel, sat, config)
-    return [make_report(ev, figures, i + 1) for i, ev in enumerate(detect(trace, config))]
+    return [make_report(ev, figures, i + 1) for i, ev in enumerate(detect(trace, config, figures))]
 
 
 def analyze_samples(samples: Iterable, figures: RobotFigures | None = None,

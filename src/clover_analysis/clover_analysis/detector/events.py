@@ -51,21 +51,110 @@ def edge_time(t0: float, y0: float, t1: float, y1: float, level: float, base: fl
     return raw - step_delay(abs(fraction), cutoff_hz)
 
 
+CLIP = 0.995          # fraction of the range at which a sample is clipped
+STOPPER_MARGIN = 0.0015   # s after the leg-stopper contact still modelled by the clipped template
+LANDING_VALID = 0.004     # s after first contact the landing is surely still pressing (clipped)
+TEMPLATE_FS = 20_000.0    # Hz, grid of the take-off template
+
+
+@lru_cache(maxsize=16)
+def _step_table(cutoff_hz: float) -> tuple[np.ndarray, np.ndarray]:
+    """(tau, s(tau)) up to the step response's first peak (monotone), for interpolation."""
+    w = 2 * math.pi * cutoff_hz / math.sqrt(2.0)
+    tau = np.linspace(0.0, math.pi / w, 2000)           # first maximum of s at z tau = pi
+    return tau, step_response(tau, cutoff_hz)
+
+
 def inverse_step(fraction: float, cutoff_hz: float) -> float:
-    """Alias of step_delay: time after a step at which the filtered trace is at `fraction`."""
-    return step_delay(float(fraction), cutoff_hz)
+    """Time after a step at which the filtered trace is at `fraction` (0..1.04), table-based."""
+    tau, s = _step_table(cutoff_hz)
+    return float(np.interp(fraction, s, tau))
 
 
-def landing_time(t_pre: float, y_pre: float, t_post: float, y_post: float, post_saturated: bool,
-                 base: float, step: float, level: float, cutoff_hz: float) -> float:
-    """Landing edge: invert the filtered step (height `step`) at the first sample after the edge.
+_templates: dict = {}
 
-    The impact is modelled as a step from `base` by `step` (m/s^2); an unsaturated first sample
-    at a fraction 0.05..0.9 of the step gives t = t_post - s^-1(fraction). Otherwise (saturated,
-    or too close to the top) the level crossing with the 50 % delay is used.
+
+def takeoff_template(figures, u: float, limit: float, cutoff_hz: float):
+    """(tau, R(tau), tau_a, tau_b): the filtered dominant-axis signal around take-off (tau = 0).
+
+    Input: the model's decompression g + h'' (times the axis' share u of the up direction) up to
+    take-off, then the free-extension level f_free, then the leg stopper clipped at -range;
+    everything clipped at the range (the ADC clips before the filter), then the sensor's
+    Butterworth. R is monotone between tau_a (leaves the clip / its peak) and tau_b (stopper
+    contact + STOPPER_MARGIN); beyond tau_b the stopper's unknown stiffness decides.
     """
-    if not post_saturated and step > 0:
-        fraction = (y_post - base) / step
-        if 0.05 <= fraction <= 0.9:
-            return t_post - step_delay(fraction, cutoff_hz)
-    return edge_time(t_pre, y_pre, t_post, y_post, level, base, 2 * (level - base), cutoff_hz)
+    key = (id(figures), round(u, 3), limit, cutoff_hz)
+    hit = _templates.get(key)
+    if hit is not None and hit[0] is figures:
+        return hit[1]
+    from scipy import signal
+    pt = np.asarray(figures.plunge_t)
+    pf = np.asarray(figures.plunge_f)
+    tau = np.arange(pt[0], figures.t_free + 0.01, 1.0 / TEMPLATE_FS)
+    x = np.where(tau < 0, np.interp(tau, pt, pf), figures.f_free) * u
+    x = np.where(tau >= figures.t_free, -limit, x)
+    x = np.clip(x, -limit, limit)
+    sos = signal.butter(2, cutoff_hz, fs=TEMPLATE_FS, output='sos')
+    y = signal.sosfilt(sos, x, zi=signal.sosfilt_zi(sos) * x[0])[0]
+    i_b = int(np.searchsorted(tau, figures.t_free + STOPPER_MARGIN))
+    clipped = np.flatnonzero(y[:i_b] >= CLIP * limit)
+    i_a = int(clipped[-1]) + 1 if len(clipped) else int(np.argmax(y[:i_b]))
+    seg_t, seg_y = tau[i_a:i_b], np.minimum.accumulate(y[i_a:i_b])
+    out = (seg_t, seg_y, float(seg_t[0]), float(seg_t[-1]))
+    if len(_templates) > 64:
+        _templates.clear()
+    _templates[key] = (figures, out)
+    return out
+
+
+def takeoff_edge(t, v, o, c: int, j: int, level: float, u: float, limit: float, cutoff_hz: float,
+                 figures=None) -> float:
+    """Take-off time from the dominant-axis samples v (v[i - o] is sample i).
+
+    c: the last clipped (or peak) push sample, j: the first sample below `level`. With the
+    model's figures the first sample after c is placed on the take-off template; a sample too
+    late for the template only bounds the edge (midpoint of the bounds). Without figures: the
+    level crossing minus the 50 % step delay.
+    """
+    if figures is None or not figures.plunge_t:
+        return edge_time(t[j - 1], v[j - 1 - o], t[j], v[j - o], level, 0.0, 2 * level, cutoff_hz)
+    seg_t, seg_y, tau_a, tau_b = takeoff_template(figures, u, limit, cutoff_hz)
+    i = c + 1
+    y = v[i - o]
+    if y >= seg_y[0]:
+        return t[i] - tau_a
+    if y >= seg_y[-1]:
+        return t[i] - float(np.interp(y, seg_y[::-1], seg_t[::-1]))
+    lo, hi = t[c] - tau_a, t[i] - tau_b
+    return 0.5 * (lo + hi) if hi >= lo else hi
+
+
+def landing_edge(t, v, o, q: int, m: int, limit: float, cutoff_hz: float) -> float:
+    """First ground contact from the dominant-axis samples v (v[i - o] is sample i).
+
+    q: start of the free fall before it, m: the first sample above the landing level. The
+    contact is a step from the free-fall base to the clip (the impact far exceeds the range;
+    unclipped: to the largest of the next samples); the earliest sample of the rise is
+    inverted through the filter's step response while the contact surely still presses
+    (LANDING_VALID, or as long as the next sample is still clipped), else the edge is the
+    midpoint of the bounds it gives.
+    """
+    pre = v[max(q, m - 8) - o:max(q + 1, m - 1) - o]
+    base = float(np.median(pre))
+    noise = float(np.std(pre)) if len(pre) > 2 else 0.0
+    margin = max(5 * noise, 0.02 * 9.80665)
+    k = m
+    while k - 1 > q and k > m - 3 and v[k - 1 - o] - base > margin:
+        k -= 1
+    nxt = v[k - o:min(k + 3, len(v) + o) - o]
+    sat_after = bool(len(nxt) > 1 and nxt[1:].max() >= CLIP * limit)
+    top = limit if sat_after or nxt.max() >= CLIP * limit else float(nxt.max())
+    height = top - base
+    if height <= 0:
+        return t[k]
+    frac = (v[k - o] - base) / height
+    frac_max = 0.97 if sat_after else float(step_response(LANDING_VALID, cutoff_hz))
+    if v[k - o] < CLIP * limit and frac <= frac_max:
+        return t[k] - inverse_step(max(frac, 0.0), cutoff_hz)
+    lo, hi = t[k - 1], t[k] - inverse_step(frac_max, cutoff_hz)
+    return 0.5 * (lo + hi) if hi >= lo else hi

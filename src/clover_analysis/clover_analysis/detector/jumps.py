@@ -1,10 +1,19 @@
-"""Segmenting a trace into jumps: free fall preceded by a push, bounded by a landing impact.
+"""Segmenting a trace into jumps: a latch release from rest, the push, the flight, the landing.
 
-A jump needs all three signatures in order: a push phase (>= push_g for >= min_push, the latch
-release to take-off), a free-fall run (|a| < freefall_g, all axes, so tipping over or carrying
-never qualifies) of min_flight..max_flight, and a landing edge. A drop from the hand has no push,
-a bump no free fall, a tip-over keeps |a| ~ 1 g: none is a jump. A free fall that runs to the end
-of the data after a push is reported as an incomplete jump.
+A jump is recognised by what only a latch release can produce, in order (docs/analysis.md):
+
+1. rest: before the release |a| stays at 1 g (the reel's vibration allowed) for `rest_window`;
+   its mean vector is the up axis (any mounting tilt);
+2. release and push: |a| rises from rest and stays >= push_g (or clipped) >= min_push, all
+   within max_push_time; the push ends in the plunge (take-off, F_N = 0);
+3. flight: free fall (|a| < freefall_g on all axes) is reached and held `quiet_window` before
+   max_flight; the leg-stopper spike and the linkage ringing between take-off and that quiet
+   stretch are expected, not disqualifying;
+4. landing: the first ground contact after it (the up force rising through landing_level).
+
+Bounces belong to their landing (no rest before them); hand drops have no push, taps and
+tipping no free fall, winding no push: none is a jump. Free fall running to the end of the data
+is an incomplete jump. Edges are timed by inverting the sensor's known low-pass (events.py).
 """
 from __future__ import annotations
 
@@ -17,10 +26,11 @@ from clover_msgs_py.contract.report import (FLAG_AMBIGUOUS, FLAG_INCOMPLETE, FLA
                                             FLAG_MISSING_SAMPLES, FLAG_SATURATED)
 
 from .config import G, DetectorConfig
-from .events import edge_time, landing_time
-from .signal import Trace, up_axis
+from .events import edge_time, landing_edge, takeoff_edge
+from .signal import Trace
 
-MERGE_GAP = 0.030     # s: free-fall runs split by a shorter wobble (< 1 g) are one flight
+CLIP = 0.995          # a sample at this fraction of the range is clipped
+PLUNGE_MAX = 0.03     # s: the push must fall through takeoff_level within this after its end
 
 
 @dataclass(frozen=True)
@@ -47,112 +57,131 @@ def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
 
 
-def flight_runs(trace: Trace, config: DetectorConfig) -> list[tuple[int, int]]:
-    """Candidate flights: free-fall runs (merged across short sub-1 g wobbles) as [a, b)."""
-    ff = (trace.norm < config.freefall_g * G) & ~trace.saturated
-    starts, ends = _runs(ff)
-    merged: list[list[int]] = []
-    for a, b in zip(starts.tolist(), ends.tolist()):
-        if merged:
-            pa, pb = merged[-1]
-            if (trace.t[a] - trace.t[pb - 1] <= MERGE_GAP
-                    and trace.norm[pb:a].max(initial=0.0) < G and not trace.saturated[pb:a].any()):
-                merged[-1][1] = b
-                continue
-        merged.append([a, b])
-    return [(a, b) for a, b in merged if trace.t[b - 1] - trace.t[a] >= 0.5 * config.min_flight]
+def push_runs(trace: Trace, config: DetectorConfig, i0: int = 0, i1: int | None = None):
+    """Candidate pushes in [i0, i1): runs of |a| >= push_g (or clipped) lasting min_push, [a, b)."""
+    i1 = len(trace) if i1 is None else i1
+    high = (trace.norm[i0:i1] >= config.push_g * G) | trace.saturated[i0:i1]
+    starts, ends = _runs(high)
+    t = trace.t
+    return [(i0 + a, i0 + b) for a, b in zip(starts.tolist(), ends.tolist())
+            if t[i0 + b - 1] - t[i0 + a] + trace.dt >= config.min_push]
 
 
-def detect(trace: Trace, config: DetectorConfig = DetectorConfig()) -> list[JumpEvents]:
+def detect(trace: Trace, config: DetectorConfig = DetectorConfig(), figures=None) -> list[JumpEvents]:
     """All jumps in a trace, in time order (complete and incomplete)."""
     out = []
-    last_landing = -math.inf
-    scratch = np.empty(len(trace))   # up-force, filled per jump only where that jump reads it
-    for a, b in flight_runs(trace, config):
-        if trace.t[a] <= last_landing:
+    last_end = -math.inf
+    for a, b in push_runs(trace, config):
+        if trace.t[a] <= last_end:
             continue
-        jump = _jump(trace, a, b, config, scratch)
+        jump = evaluate(trace, a, b, config, figures)
         if jump is not None:
             out.append(jump)
-            last_landing = jump.t_landing if jump.complete else math.inf
+            last_end = jump.t_landing if jump.complete else math.inf
     return out
 
 
-def _jump(trace: Trace, a: int, b: int, config: DetectorConfig, f: np.ndarray) -> JumpEvents | None:
-    """The jump around free-fall run [a, b), or None when it lacks a push or a plausible flight.
+def _rest(trace: Trace, r: int, config: DetectorConfig):
+    """(up axis, rest level of the up force) over rest_window before index r, or None."""
+    t = trace.t
+    w0 = int(np.searchsorted(t, t[r] - config.rest_window))
+    if t[r] - t[w0] < 0.8 * config.rest_window or r - w0 < 5:
+        return None
+    dev = np.abs(trace.norm[w0:r] - G)
+    if trace.saturated[w0:r].any() or np.percentile(dev, 95) > config.rest_tolerance_g * G:
+        return None
+    v = trace.accel[w0:r].mean(axis=0)
+    n = float(np.linalg.norm(v))
+    if abs(n - G) > config.rest_tolerance_g * G:
+        return None
+    up = v / n
+    return up, float(np.median(trace.accel[w0:r] @ up)), w0
 
-    `f` is scratch space of the trace's length: the up-force is computed only over the window
-    this jump reads (push, release and rest before it), so a long recording costs O(n), not
-    O(n x jumps).
-    """
+
+def evaluate(trace: Trace, a: int, b: int, config: DetectorConfig, figures=None) -> JumpEvents | None:
+    """The jump whose push is the run [a, b), or None when it is not a latch release + flight."""
     t, n = trace.t, len(trace)
     cut = config.lowpass_hz
-    # take-off: the last push sample shortly before the free fall
-    i_lo = int(np.searchsorted(t, t[a] - config.push_window))
-    up = up_axis(trace, int(np.searchsorted(t, t[a] - 1.2)), int(np.searchsorted(t, t[a] - 0.45)))
-    w0 = int(np.searchsorted(t, t[a] - config.push_window - config.max_push_time - config.rest_window))
-    w1 = min(n, a + 1)
-    f[w0:w1] = trace.accel[w0:w1] @ up
-    high = (f[i_lo:a] >= config.push_g * G) | (trace.saturated[i_lo:a] & (f[i_lo:a] > 0))
-    if not high.any():
+    limit = config.accel_range_g * G
+    # 1. release from rest: going back from the push, where |a| left 1 g
+    r_lo = int(np.searchsorted(t, t[a] - config.max_push_time))
+    calm = np.flatnonzero(trace.norm[r_lo:a] < (1 + config.release_level_g) * G)
+    if not len(calm):
         return None
-    k = i_lo + int(np.flatnonzero(high)[-1])
-    # the push must last: contiguous high samples ending at k
-    p_lo = int(np.searchsorted(t, t[k] - config.max_push_time))
-    seg = (f[p_lo:k + 1] >= config.push_g * G) | trace.saturated[p_lo:k + 1]
-    not_high = np.flatnonzero(~seg)
-    p_start = p_lo + (int(not_high[-1]) + 1 if len(not_high) else 0)
-    if t[k] - t[p_start] + trace.dt < config.min_push:
+    r = r_lo + int(calm[-1])
+    rest = _rest(trace, r, config)
+    if rest is None:
         return None
-    level = config.takeoff_level_g * G
-    j = k + 1
-    while j < a and f[j] >= level:
-        j += 1
-    if j >= n:
-        return None
-    y0 = min(f[k], config.accel_range_g * G) if trace.saturated[k] else f[k]
-    t_takeoff = edge_time(t[j - 1], y0, t[j], f[j], level, 0.0, 2 * level, cut)
+    up, rest_f, w0 = rest
+    d = int(np.argmax(np.abs(up)))
+    sgn = 1.0 if up[d] > 0 else -1.0
+    i_end = min(n, int(np.searchsorted(t, t[a] + config.max_push_time + config.max_flight)) + 8)
+    f = trace.accel[w0:i_end] @ up                   # up force over the jump's window
+    v = trace.accel[w0:i_end, d] * sgn              # dominant axis (the clip is per axis)
+    o = w0                                           # f[i - o] is sample i
 
-    # release: going back from the push start, where the force left the rest level
-    r_lo = int(np.searchsorted(t, t[k] - config.max_push_time))
-    rest_i0 = int(np.searchsorted(t, t[k] - config.max_push_time - config.rest_window))
-    rest = float(np.median(f[rest_i0:max(r_lo, rest_i0 + 1)])) if r_lo > rest_i0 else G
-    rel_level = rest + config.release_level_g * G
-    below = np.flatnonzero(f[r_lo:p_start + 1] < rel_level)
+    # 2. release edge on the up force
+    below = np.flatnonzero(f[r_lo - o:a - o + 1] < rest_f + config.release_level_g * G)
     flags = []
     if len(below):
-        r = r_lo + int(below[-1])
-        t_release = edge_time(t[r], f[r], t[r + 1], f[r + 1], rel_level, rest,
-                              2 * config.release_level_g * G, cut)
+        i = r_lo + int(below[-1])
+        t_release = (edge_time(t[i], f[i - o], t[i + 1], f[i + 1 - o], rest_f + config.release_level_g * G,
+                               rest_f, 2 * config.release_level_g * G, cut) if i + 1 < n else t[i])
     else:
         t_release = math.nan
         flags.append(FLAG_AMBIGUOUS)
 
-    # landing: the first sample after the free fall above the landing level
-    land_level = config.landing_level_g * G
-    m = b
-    while m < n and trace.norm[m] < land_level:
-        if t[m] - t[a] > config.max_flight:
+    # 3. take-off: the plunge after the push
+    k = b - 1
+    lvl = config.takeoff_level_g * G
+    j = k + 1
+    while j < i_end and f[j - o] >= lvl:
+        if t[j] - t[k] > PLUNGE_MAX:
             return None
-        m += 1
-    if m >= n:
-        if t[n - 1] - t_takeoff < config.min_flight:
+        j += 1
+    if j >= i_end:
+        return None
+    clipped = np.flatnonzero(v[a - o:j - o] >= CLIP * limit)
+    c = a + int(clipped[-1]) if len(clipped) else a + int(np.argmax(v[a - o:j - o]))
+    t_takeoff = takeoff_edge(t, v, o, c, j, lvl, abs(up[d]), limit, cut, figures)
+
+    # 4. flight: free fall held quiet_window before max_flight
+    q_hi = min(i_end, int(np.searchsorted(t, t_takeoff + config.max_flight)))
+    ff = (trace.norm[j:q_hi] < config.freefall_g * G) & ~trace.saturated[j:q_hi]
+    s0, s1 = _runs(ff)
+    q = None
+    for x0, x1 in zip(s0.tolist(), s1.tolist()):
+        if t[j + x1 - 1] - t[j + x0] + trace.dt >= config.quiet_window:
+            q = j + x0
+            break
+        if j + x1 >= n:               # data ends inside this free-fall run
+            break
+    if q is None:
+        if q_hi >= n and len(s1) and j + s1[-1] >= n and t[n - 1] - t_takeoff >= config.min_flight:
+            q = j + int(s0[-1])      # a recording that ends in free fall
+        else:
             return None
+
+    # 5. landing: the first ground contact after the free fall
+    above = np.flatnonzero(f[q - o:q_hi - o] >= config.landing_level_g * G)
+    if not len(above):
+        if q_hi < n or t[n - 1] - t_takeoff < config.min_flight:
+            return None               # no landing within max_flight: not a jump
         t_landing = math.nan
         flags.append(FLAG_INCOMPLETE)
         m = -1
     else:
-        y1 = min(trace.norm[m], config.accel_range_g * G)
-        base = float(np.median(trace.norm[max(a, m - 4):m]))
-        t_landing = landing_time(t[m - 1], trace.norm[m - 1], t[m], y1, bool(trace.saturated[m]),
-                                 base, config.landing_step_g * G, land_level, cut)
+        m = q + int(above[0])
+        if m + 1 >= n and m >= i_end - 1:
+            return None
+        t_landing = landing_edge(t, v, o, q, m, limit, cut)
         flight = t_landing - t_takeoff
         if not config.min_flight <= flight <= config.max_flight:
             return None
 
     end = m if m >= 0 else n - 1
     window = slice(max(0, r_lo - 1), min(n, end + 2))
-    if trace.saturated[p_start:k + 1].any():
+    if trace.saturated[a:b].any():
         flags.append(FLAG_SATURATED)
     if trace.gap_after[window].any():
         flags.append(FLAG_MISSING_SAMPLES)

@@ -64,7 +64,7 @@ class StreamingDetector:
         trace = prepare(self._stamps, self._accel, self._sat, self.config)
         t_end = trace.t[-1]
         out: list[Event] = []
-        for jump in detect(trace, self.config):
+        for jump in detect(trace, self.config, self.figures):
             if jump.t_takeoff <= self._done_until:
                 continue
             if not jump.complete and not final:
