@@ -24,6 +24,7 @@ class DetectorConfig:
     takeoff_level_g: float = 1.0      # fallback take-off edge: the plunge through this level
     landing_level_g: float = 1.0      # the landing contact rises through this level (g)
     accel_range_g: float = 4.0        # accelerometer range: |a| >= 0.995 x range is saturated
+    noise_g: float = 0.015            # upper bound of the sensor's white noise sd (g), motor EMI incl.
     lowpass_hz: float = 62.5          # the sensor's 2nd-order Butterworth low-pass (compensated)
     gap_factor: float = 1.8           # an interval > gap_factor x nominal is missing samples
     settle: float = 0.25              # s after landing needed before a report is final

@@ -55,6 +55,8 @@ CLIP = 0.995          # fraction of the range at which a sample is clipped
 STOPPER_MARGIN = 0.0015   # s after the leg-stopper contact still modelled by the clipped template
 LANDING_VALID = 0.004     # s after first contact the landing is surely still pressing (clipped)
 TEMPLATE_FS = 20_000.0    # Hz, grid of the take-off template
+FLAT = 0.1                # a template stretch flatter than this x its steepest is not inverted
+AGREE = 0.001             # s: two samples on the template agree when their edges are this close
 
 
 @lru_cache(maxsize=16)
@@ -74,7 +76,7 @@ def inverse_step(fraction: float, cutoff_hz: float) -> float:
 _templates: dict = {}
 
 
-def takeoff_template(figures, u: float, limit: float, cutoff_hz: float):
+def takeoff_template(figures, u: float, limit: float, cutoff_hz: float, top: float | None = None):
     """(tau, R(tau), tau_a, tau_b): the filtered dominant-axis signal around take-off (tau = 0).
 
     Input: the model's decompression g + h'' (times the axis' share u of the up direction) up to
@@ -83,7 +85,8 @@ def takeoff_template(figures, u: float, limit: float, cutoff_hz: float):
     Butterworth. R is monotone between tau_a (leaves the clip / its peak) and tau_b (stopper
     contact + STOPPER_MARGIN); beyond tau_b the stopper's unknown stiffness decides.
     """
-    key = (id(figures), round(u, 3), limit, cutoff_hz)
+    top = CLIP * limit if top is None else top
+    key = (id(figures), round(u, 3), limit, cutoff_hz, top)
     hit = _templates.get(key)
     if hit is not None and hit[0] is figures:
         return hit[1]
@@ -97,7 +100,7 @@ def takeoff_template(figures, u: float, limit: float, cutoff_hz: float):
     sos = signal.butter(2, cutoff_hz, fs=TEMPLATE_FS, output='sos')
     y = signal.sosfilt(sos, x, zi=signal.sosfilt_zi(sos) * x[0])[0]
     i_b = int(np.searchsorted(tau, figures.t_free + STOPPER_MARGIN))
-    clipped = np.flatnonzero(y[:i_b] >= CLIP * limit)
+    clipped = np.flatnonzero(y[:i_b] >= top)
     i_a = int(clipped[-1]) + 1 if len(clipped) else int(np.argmax(y[:i_b]))
     seg_t, seg_y = tau[i_a:i_b], np.minimum.accumulate(y[i_a:i_b])
     out = (seg_t, seg_y, float(seg_t[0]), float(seg_t[-1]))
@@ -108,24 +111,53 @@ def takeoff_template(figures, u: float, limit: float, cutoff_hz: float):
 
 
 def takeoff_edge(t, v, o, c: int, j: int, level: float, u: float, limit: float, cutoff_hz: float,
-                 figures=None) -> float:
+                 figures=None, noise: float = 0.0) -> float:
     """Take-off time from the dominant-axis samples v (v[i - o] is sample i).
 
     c: the last clipped (or peak) push sample, j: the first sample below `level`. With the
-    model's figures the first sample after c is placed on the take-off template; a sample too
-    late for the template only bounds the edge (midpoint of the bounds). Without figures: the
-    level crossing minus the 50 % step delay.
+    model's figures the samples of the plunge from c on (while falling, up to the first below
+    the template) are placed on the take-off template: the one where the template is steepest
+    (best conditioned against noise) gives the edge; if none lies on it, the samples above and
+    below it bound the edge (midpoint). Without figures: the level
+    crossing minus the 50 % step delay.
     """
     if figures is None or not figures.plunge_t:
         return edge_time(t[j - 1], v[j - 1 - o], t[j], v[j - o], level, 0.0, 2 * level, cutoff_hz)
-    seg_t, seg_y, tau_a, tau_b = takeoff_template(figures, u, limit, cutoff_hz)
-    i = c + 1
-    y = v[i - o]
-    if y >= seg_y[0]:
-        return t[i] - tau_a
-    if y >= seg_y[-1]:
-        return t[i] - float(np.interp(y, seg_y[::-1], seg_t[::-1]))
-    lo, hi = t[c] - tau_a, t[i] - tau_b
+    # a clipped sample reads up to ~3 noise sd below the range: that band counts as the clip
+    seg_t, seg_y, tau_a, tau_b = takeoff_template(figures, u, limit, cutoff_hz,
+                                                  min(CLIP * limit, limit - 3 * noise))
+    slope = np.gradient(seg_y, seg_t)
+    lo, hi = -math.inf, math.inf
+    found = []                       # (estimate, template slope) per sample on the template
+    prev = math.inf
+    start = c
+    if c > 0 and v[c - o] < seg_y[0] and v[c - 1 - o] < v[c - o]:
+        lo, start = t[c], c + 1      # unclipped and still rising (a gap hides the top): a bound
+    for i in range(start, j + 1):
+        y = v[i - o]
+        if y > prev:
+            break                    # rising again: the stopper / ringing, not the plunge
+        prev = y
+        if y >= seg_y[0]:
+            lo = max(lo, t[i] - tau_a)
+        elif y < seg_y[-1]:
+            hi = min(hi, t[i] - tau_b)
+            break
+        else:
+            tau = float(np.interp(y, seg_y[::-1], seg_t[::-1]))
+            sl = -float(np.interp(tau, seg_t, slope))
+            if sl >= FLAT * -slope.min():
+                found.append((t[i] - tau, sl))
+            # else: on the template's flat shoulder, where noise decides the time: not used
+    # the first sample on the template is the one least exposed to the stopper; a later one
+    # counts only where it agrees with it (else it already sees the stopper / ringing)
+    found = [(e, sl) for e, sl in found if lo - 1e-4 <= e <= hi + 1e-4]
+    if found:
+        first = found[0][0]
+        ok = [(sl, e) for e, sl in found if abs(e - first) <= AGREE]
+        return max(ok)[1]
+    if math.isinf(lo) or math.isinf(hi):
+        return hi if math.isinf(lo) else lo
     return 0.5 * (lo + hi) if hi >= lo else hi
 
 

@@ -141,9 +141,11 @@ def evaluate(trace: Trace, a: int, b: int, config: DetectorConfig, figures=None)
         j += 1
     if j >= i_end:
         return None
-    clipped = np.flatnonzero(v[a - o:j - o] >= CLIP * limit)
+    top = min(CLIP * limit, limit - 3 * config.noise_g * G)
+    clipped = np.flatnonzero(v[a - o:j - o] >= top)
     c = a + int(clipped[-1]) if len(clipped) else a + int(np.argmax(v[a - o:j - o]))
-    t_takeoff = takeoff_edge(t, v, o, c, j, lvl, abs(up[d]), limit, cut, figures)
+    t_takeoff = takeoff_edge(t, v, o, c, j, lvl, abs(up[d]), limit, cut, figures,
+                             config.noise_g * G)
 
     # 4. flight: free fall held quiet_window before max_flight
     q_hi = min(i_end, int(np.searchsorted(t, t_takeoff + config.max_flight)))
