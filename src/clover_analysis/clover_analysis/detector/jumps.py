@@ -116,9 +116,9 @@ def evaluate(trace: Trace, a: int, b: int, config: DetectorConfig, figures=None)
     d = int(np.argmax(np.abs(up)))
     sgn = 1.0 if up[d] > 0 else -1.0
     i_end = min(n, int(np.searchsorted(t, t[a] + config.max_push_time + config.max_flight)) + 8)
-    f = trace.accel[w0:i_end] @ up                   # up force over the jump's window
-    v = trace.accel[w0:i_end, d] * sgn              # dominant axis (the clip is per axis)
-    o = w0                                           # f[i - o] is sample i
+    o = min(w0, r_lo)                                # f[i - o] is sample i
+    f = trace.accel[o:i_end] @ up                    # up force over the jump's window
+    v = trace.accel[o:i_end, d] * sgn               # dominant axis (the clip is per axis)
 
     # 2. release edge on the up force
     below = np.flatnonzero(f[r_lo - o:a - o + 1] < rest_f + config.release_level_g * G)

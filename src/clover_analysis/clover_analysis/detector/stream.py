@@ -1,8 +1,11 @@
 """Streaming wrapper: feed samples one at a time or in batches; events come out once certain.
 
-Detection runs on a bounded buffer of recent samples (the same pure detector as offline), so a
-report equals what the offline analysis gives on the same samples. Take-off is certain once the
-free fall has lasted min_flight, landing once `settle` seconds followed it.
+Incremental: a sample costs an append and one |a| test until a push candidate (|a| >= push_g
+or clipped) appears; only then is the same pure detector as offline (jumps.push_runs +
+jumps.evaluate) run, on the bounded window that candidate reads (HISTORY before it), at most
+every RESCAN seconds of data, until the candidate is decided. So a report equals what the
+offline analysis gives on the same samples. Take-off is emitted once the free fall is
+confirmed and has lasted min_flight, landing and the report once `settle` followed the landing.
 """
 from __future__ import annotations
 
@@ -13,12 +16,13 @@ import numpy as np
 
 from clover_msgs_py.contract.report import JumpReport
 
-from .config import DetectorConfig
-from .jumps import JumpEvents, detect
+from .config import G, DetectorConfig
+from .jumps import JumpEvents, evaluate, push_runs
 from .report import RobotFigures, make_report
 from .signal import prepare
 
-HISTORY = 3.0     # s of samples kept before a candidate (rest level, up axis, release)
+RESCAN = 0.02     # s of new data between two evaluations of an undecided candidate
+MARGIN = 0.1      # s beyond a candidate's horizon (max_push_time + max_flight) before rejecting
 
 
 @dataclass(frozen=True)
@@ -35,11 +39,16 @@ class StreamingDetector:
 
     def __init__(self, figures: RobotFigures, config: DetectorConfig = DetectorConfig()) -> None:
         self.figures, self.config = figures, config
-        self._stamps: list[int] = []
-        self._accel: list[tuple[float, float, float]] = []
-        self._sat: list[bool] = []
-        self._done_until = -math.inf      # s: everything up to here is reported
-        self._pending: JumpEvents | None = None
+        self._history = config.max_push_time + config.rest_window + 0.1
+        self._cap = 4096
+        self._st = np.zeros(self._cap, np.int64)
+        self._acc = np.zeros((self._cap, 3))
+        self._sat = np.zeros(self._cap, bool)
+        self._lo = self._hi = 0               # live samples are [lo, hi)
+        self._last_end = -math.inf            # s: landing of the last reported jump
+        self._pending_from: float | None = None   # s: first push sample not yet decided
+        self._last_scan = -math.inf           # s: data end at the last evaluation
+        self._started: float | None = None    # take-off of the jump whose start events went out
         self.reports: list[JumpReport] = []
 
     def feed(self, stamp_ns: int, accel_xyz, saturated: bool = False) -> list[Event]:
@@ -48,64 +57,118 @@ class StreamingDetector:
 
     def feed_many(self, stamps_ns, accel, sat=None) -> list[Event]:
         """Add a batch of samples; the events that became certain."""
-        n = len(stamps_ns)
-        self._stamps.extend(int(s) for s in stamps_ns)
-        self._accel.extend(tuple(map(float, a)) for a in accel)
-        self._sat.extend(bool(x) for x in (sat if sat is not None else [False] * n))
+        st = np.asarray(stamps_ns, dtype=np.int64).reshape(-1)
+        a = np.asarray(accel, dtype=float).reshape(-1, 3)
+        s = np.zeros(len(st), bool) if sat is None else np.asarray(sat, dtype=bool).reshape(-1)
+        if not len(st):
+            return []
+        self._append(st, a, s)
+        if self._pending_from is None:
+            c = self.config
+            high = (np.linalg.norm(a, axis=1) >= c.push_g * G) | s | \
+                (np.abs(a) >= 0.995 * c.accel_range_g * G).any(axis=1)
+            t = st * 1e-9
+            cand = np.flatnonzero(high & (t > self._last_end))
+            if len(cand):
+                self._pending_from = float(t[cand[0]])
         return self._scan(final=False)
 
     def finish(self) -> list[Event]:
         """End of stream: report a jump still in flight as incomplete."""
         return self._scan(final=True)
 
+    # ---- buffer ------------------------------------------------------------------------------
+
+    def _append(self, st, a, s) -> None:
+        n = len(st)
+        if self._hi + n > self._cap:
+            live = self._hi - self._lo
+            cap = max(self._cap, 2 * (live + n))
+            for name in ('_st', '_acc', '_sat'):
+                old = getattr(self, name)
+                new = np.zeros((cap,) + old.shape[1:], old.dtype)
+                new[:live] = old[self._lo:self._hi]
+                setattr(self, name, new)
+            self._lo, self._hi, self._cap = 0, live, cap
+        self._st[self._hi:self._hi + n] = st
+        self._acc[self._hi:self._hi + n] = a
+        self._sat[self._hi:self._hi + n] = s
+        self._hi += n
+
+    def _trim(self) -> None:
+        """Forget samples no undecided candidate can read."""
+        t_end = self._st[self._hi - 1] * 1e-9
+        keep = (self._pending_from if self._pending_from is not None else t_end) - self._history
+        i = int(np.searchsorted(self._st[self._lo:self._hi], int(keep * 1e9)))
+        self._lo += max(0, i - 1)
+
+    # ---- detection ---------------------------------------------------------------------------
+
     def _scan(self, final: bool) -> list[Event]:
-        if len(self._stamps) < 4:
-            return []
-        trace = prepare(self._stamps, self._accel, self._sat, self.config)
-        t_end = trace.t[-1]
         out: list[Event] = []
-        for jump in detect(trace, self.config, self.figures):
-            if jump.t_takeoff <= self._done_until:
+        if self._pending_from is None or self._hi - self._lo < 4:
+            self._trim()
+            return out
+        t_end = self._st[self._hi - 1] * 1e-9
+        if not final and t_end - self._last_scan < RESCAN:
+            return out
+        self._last_scan = t_end
+        c = self.config
+        i0 = self._lo + int(np.searchsorted(self._st[self._lo:self._hi],
+                                            int((self._pending_from - self._history) * 1e9)))
+        trace = prepare(self._st[i0:self._hi], self._acc[i0:self._hi], self._sat[i0:self._hi], c)
+        t_end = trace.t[-1]
+        pending = None
+        for a, b in push_runs(trace, c):
+            ta = trace.t[a]
+            if ta <= self._last_end or ta < self._pending_from - 1e-9:
                 continue
-            if not jump.complete and not final:
-                if t_end - jump.t_takeoff >= self.config.min_flight and self._pending is None:
-                    self._pending = jump
-                    out += self._start_events(jump)
+            jump = evaluate(trace, a, b, c, self.figures)
+            decided = final or t_end >= ta + c.max_push_time + c.max_flight + MARGIN
+            if jump is None:
+                if decided:
+                    continue                  # not a jump, whatever follows
+                pending = ta
                 break
-            if jump.complete and t_end - jump.t_landing < self.config.settle and not final:
-                if self._pending is None:
-                    self._pending = jump
+            if not final and (not jump.complete or t_end - jump.t_landing < c.settle):
+                if t_end - jump.t_takeoff >= c.min_flight:
                     out += self._start_events(jump)
+                pending = ta
                 break
-            if self._pending is None:
-                out += self._start_events(jump)
-            self._pending = None
+            out += self._start_events(jump)
             report = make_report(jump, self.figures, len(self.reports) + 1)
             self.reports.append(report)
-            end = jump.t_landing if jump.complete else jump.t_takeoff
-            out.append(Event('landing' if jump.complete else 'incomplete',
-                             _ns(end), report.index, report))
-            self._done_until = end if jump.complete else math.inf
-        self._trim(trace.t)
+            self._started = None
+            if jump.complete:
+                out.append(Event('landing', _ns(jump.t_landing), report.index, report))
+                self._last_end = jump.t_landing
+            else:
+                out.append(Event('incomplete', _ns(jump.t_takeoff), report.index, report))
+                self._last_end = math.inf
+        self._pending_from = pending
+        if pending is None:
+            # a push sample after the last decision that is not part of a decided run
+            st = self._st[i0:self._hi] * 1e-9
+            later = st > max(self._last_end, trace.t[-1] - c.min_push - 2 * trace.dt)
+            if later.any():
+                a = self._acc[i0:self._hi][later]
+                high = ((np.linalg.norm(a, axis=1) >= c.push_g * G) | self._sat[i0:self._hi][later]
+                        | (np.abs(a) >= 0.995 * c.accel_range_g * G).any(axis=1))
+                if high.any() and not final:
+                    self._pending_from = float(st[later][np.argmax(high)])
+        self._trim()
         return out
 
     def _start_events(self, jump: JumpEvents) -> list[Event]:
+        if self._started is not None and abs(self._started - jump.t_takeoff) < 1e-9:
+            return []
+        self._started = jump.t_takeoff
         k = len(self.reports) + 1
         ev = []
         if math.isfinite(jump.t_release):
             ev.append(Event('latch_release', _ns(jump.t_release), k))
         ev.append(Event('takeoff', _ns(jump.t_takeoff), k))
         return ev
-
-    def _trim(self, t: np.ndarray) -> None:
-        """Drop samples no future jump can need (history before the oldest open candidate)."""
-        if self._pending is not None:
-            keep_from = self._pending.t_takeoff - HISTORY
-        else:
-            keep_from = t[-1] - HISTORY - self.config.max_flight
-        i = int(np.searchsorted(t, keep_from))
-        if i > 0 and i > len(t) // 2:
-            del self._stamps[:i], self._accel[:i], self._sat[:i]
 
 
 def _ns(t: float) -> int:
