@@ -84,11 +84,17 @@ def test_no_imu_topic_and_wrong_topic(recording, tmp_path):
     _one_line_failure(_clover(path, '--topic', '/nope'))
 
 
-def test_no_jump(tmp_path):
-    from .disturbances import handling
-    st, a, _ = handling(20.0, seed=1)
+def test_no_jump_is_a_result_not_an_error(tmp_path):
+    """Issue 11: a valid recording without a jump gives an empty report list and exit 0."""
+    from clover_sim.domain import generate
+    s = generate(5, jumps=0, handling_only_s=20.0)
     p = tmp_path / 'idle.mcap'
-    write_mcap(p, st, a)
+    write_mcap(p, s.stamps_ns, s.accel)
+    r = _clover(p, '--json')
+    assert r.returncode == 0, r.stderr
+    doc = json.loads(r.stdout)
+    assert doc['jumps'] == [] and doc['summary']['n_jumps'] == 0
+    assert doc['topic'] == '/clover/imu/data_raw'
+    assert 'no jump' in r.stderr and len(r.stderr.strip().splitlines()) == 1
     r = _clover(p)
-    _one_line_failure(r)
-    assert 'no jump' in r.stderr
+    assert r.returncode == 0 and 'no jump found' in r.stdout and 'Traceback' not in r.stderr

@@ -1,5 +1,6 @@
-"""The live node as a subprocess: a synthesized jump published on clover/imu/data_raw gives the
-same jump/report as the offline detector on the same samples."""
+"""The live node as a subprocess: a randomised session (clover_sim.domain: jumps among handling)
+replayed on clover/imu/data_raw gives the same jump/reports as the offline detector on the
+same samples (issue 11: the incremental node reports what `clover analyze` reports)."""
 import os
 import shutil
 import signal
@@ -18,7 +19,7 @@ from clover_msgs_py.contract import names, qos
 from clover_msgs_py.contract.convert import jump_report_from_status, time_from_ns
 from clover_analysis.detector import RobotFigures, analyze_samples
 
-from .synth import arrays, session
+from clover_sim.domain import generate
 
 
 def _node_cmd():
@@ -26,10 +27,11 @@ def _node_cmd():
     return [exe] if exe else [sys.executable, '-m', 'clover_analysis.node']
 
 
-def test_node_report_equals_offline_detector():
-    st, a, sat = arrays(session(1, seed=7))
-    offline = analyze_samples(zip(st.tolist(), a.tolist(), sat.tolist()), RobotFigures.load())
-    assert len(offline) == 1
+def test_node_reports_equal_offline_detector_on_replayed_randomised_data():
+    s = generate(7, jumps=2, handling=1, fixed={'rate_hz': 150.0})
+    st, a = s.stamps_ns, s.accel
+    offline = analyze_samples(zip(st.tolist(), a.tolist(), [False] * len(st)), RobotFigures.load())
+    assert len(offline) == 2 and all(r.complete for r in offline)
     proc = subprocess.Popen(_node_cmd() + ['--ros-args', '-p', 'settle:=0.25'],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     rclpy.init()
@@ -55,16 +57,17 @@ def test_node_report_equals_offline_detector():
             if i % 20 == 0:
                 rclpy.spin_once(node, timeout_sec=0)
         deadline = time.monotonic() + 20
-        while not (got['report'] and got['session']) and time.monotonic() < deadline:
+        while not (len(got['report']) >= 2 and len(got['session']) >= 2
+                   and len(got['events']) >= 6) and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.1)
-        assert got['report'], 'no jump/report'
-        live = jump_report_from_status(got['report'][0])
-        # the node only sees accel (no saturation bit on sensor_msgs/Imu): flags from the clip
-        expect = analyze_samples(zip(st.tolist(), a.tolist(), [False] * len(st)), RobotFigures.load())
-        assert live == expect[0]
-        assert live.flight_time == pytest.approx(offline[0].flight_time, abs=1e-9)
-        assert got['eff'][0].data == live.efficiency
-        assert [e.source for e in got['events']] == ['latch_release', 'takeoff', 'landing']
+        assert len(got['report']) == 2, 'jump/report: %d' % len(got['report'])
+        live = [jump_report_from_status(m) for m in got['report']]
+        # the node only sees accel (no saturation bit on sensor_msgs/Imu): flags from the clip,
+        # as analyze_samples without the flag and `clover analyze` on a recording
+        assert live == offline
+        assert live[0].flight_time == pytest.approx(offline[0].flight_time, abs=1e-9)
+        assert [m.data for m in got['eff']] == [r.efficiency for r in live]
+        assert [e.source for e in got['events']] == ['latch_release', 'takeoff', 'landing'] * 2
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

@@ -4,9 +4,10 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 
 from .detector import DetectorConfig, RobotFigures, analyze_arrays, session_stats
-from .errors import AnalysisInputError, NoJumpError
+from .errors import AnalysisInputError
 from .recording import load_imu
 
 
@@ -23,7 +24,7 @@ def register(subparsers) -> None:
 
 
 def analyze_file(path, topic=None, params_file=None, config: DetectorConfig = DetectorConfig()):
-    """(recording, reports, session stats, params) of one MCAP file."""
+    """(recording, reports, session stats) of one MCAP file; no jump is an empty list, not an error."""
     from clover_sim import model
     rec = load_imu(path, topic)
     try:
@@ -32,8 +33,6 @@ def analyze_file(path, topic=None, params_file=None, config: DetectorConfig = De
         raise AnalysisInputError(f'robot parameters: {exc}') from None
     reports = analyze_arrays(rec.stamps_ns, rec.accel, None, RobotFigures.from_params(params),
                              config)
-    if not reports:
-        raise NoJumpError(f'{path}: no jump found in {rec.topic} ({len(rec.stamps_ns)} samples)')
     return rec, reports, session_stats(reports, params)
 
 
@@ -47,9 +46,15 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         from .plot import plot_trace
         plot_trace(args.plot, rec.stamps_ns, rec.accel, reports, title=f'{args.file} {rec.topic}')
+    none = f'{args.file}: no jump found in {rec.topic} ({len(rec.stamps_ns)} samples)'
     if args.json:
         print(json.dumps({'topic': rec.topic, 'jumps': [r.to_dict() for r in reports],
                           'summary': stats.to_dict()}, indent=1))
+        if not reports:
+            print(none, file=sys.stderr)        # stdout stays pure JSON
+        return 0
+    if not reports:
+        print(none)
         return 0
     print(f'{args.file}: {rec.topic}, {len(rec.stamps_ns)} samples, {len(reports)} jump(s)')
     print(f'{"#":>3} {"release s":>12} {"takeoff s":>12} {"landing s":>12} {"flight ms":>10} '

@@ -1,5 +1,8 @@
-"""Typed errors of the analysis package, rooted in clover_msgs_py.errors (exit 2 / exit 1)."""
-from clover_msgs_py.errors import CloverError, InputError, OperationError
+"""Typed errors of the analysis package, rooted in clover_msgs_py.errors (exit 2 / exit 1).
+
+A recording without a jump is not an error (issue 11): `clover analyze` reports no jumps, exit 0.
+"""
+from clover_msgs_py.errors import CloverError, InputError
 
 
 class AnalysisError(CloverError):
@@ -13,6 +16,3 @@ class AnalysisInputError(AnalysisError, InputError):
 class NoImuTopicError(AnalysisInputError):
     """A recording without a sensor_msgs/Imu topic (or without the one asked for)."""
 
-
-class NoJumpError(AnalysisError, OperationError):
-    """A well-formed recording in which no jump was found (exit status 1)."""

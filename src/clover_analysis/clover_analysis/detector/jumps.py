@@ -9,7 +9,8 @@ A jump is recognised by what only a latch release can produce, in order (docs/an
 3. flight: free fall (|a| < freefall_g on all axes) is reached and held `quiet_window` before
    max_flight; the leg-stopper spike and the linkage ringing between take-off and that quiet
    stretch are expected, not disqualifying;
-4. landing: the first ground contact after it (the up force rising through landing_level).
+4. landing: the first ground contact after it: the up force rises through landing_level, and
+   the contact began at the first sample after the free fall that is no longer free fall.
 
 Bounces belong to their landing (no rest before them); hand drops have no push, taps and
 tipping no free fall, winding no push: none is a jump. Free fall running to the end of the data
@@ -174,6 +175,10 @@ def evaluate(trace: Trace, a: int, b: int, config: DetectorConfig, figures=None)
         m = -1
     else:
         m = q + int(above[0])
+        # the contact began where the free fall ended: the first sample after the quiet stretch
+        # no longer in free fall (a hard, fully damped landing is a short clipped blip first)
+        left = np.flatnonzero(trace.norm[q:m + 1] >= config.freefall_g * G)
+        m = q + int(left[0]) if len(left) else m
         if m + 1 >= n and m >= i_end - 1:
             return None
         t_landing = landing_edge(t, v, o, q, m, limit, cut)
