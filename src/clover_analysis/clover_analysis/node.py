@@ -24,7 +24,7 @@ from .detector import DetectorConfig, RobotFigures, StreamingDetector, session_s
 from .errors import AnalysisInputError
 
 THRESHOLDS = ('push_g', 'min_push', 'max_push_time', 'release_level_g', 'rest_window',
-              'rest_tolerance_g', 'freefall_g', 'quiet_window', 'min_flight', 'max_flight',
+              'rest_tolerance_g', 'freefall_g', 'quiet_window', 'air_dv', 'min_flight', 'max_flight',
               'takeoff_level_g', 'landing_level_g', 'accel_range_g', 'noise_g', 'lowpass_hz', 'settle')
 
 

@@ -19,6 +19,8 @@ class DetectorConfig:
     rest_tolerance_g: float = 0.3     # at rest |a| stays within 1 g +- this (reel vibration)
     freefall_g: float = 0.35          # |a| below this on all axes is free fall ...
     quiet_window: float = 0.05        # s ... held this long (one period of a 20 Hz mode)
+    air_dv: float = 1.0               # m/s, largest velocity change of the plate in flight (stopper
+                                      # -0.35 m/s, ringing <= 0.25 m/s amplitude; contact: g per s)
     min_flight: float = 0.12          # s, shortest flight accepted as a jump
     max_flight: float = 2.0           # s, longest flight accepted (0.6 s is typical)
     takeoff_level_g: float = 1.0      # fallback take-off edge: the plunge through this level

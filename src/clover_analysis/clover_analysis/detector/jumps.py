@@ -8,7 +8,8 @@ A jump is recognised by what only a latch release can produce, in order (docs/an
    within max_push_time; the push ends in the plunge (take-off, F_N = 0);
 3. flight: free fall (|a| < freefall_g on all axes) is reached and held `quiet_window` before
    max_flight; the leg-stopper spike and the linkage ringing between take-off and that quiet
-   stretch are expected, not disqualifying;
+   stretch are expected, not disqualifying, but the up force integrated over the whole flight
+   (the plate's velocity change) stays within air_dv: airborne, nothing pushes;
 4. landing: the first ground contact after it: the up force rises through landing_level, and
    the contact began at the first sample after the free fall that is no longer free fall.
 
@@ -184,6 +185,14 @@ def evaluate(trace: Trace, a: int, b: int, config: DetectorConfig, figures=None)
         t_landing = landing_edge(t, v, o, q, m, limit, cut)
         flight = t_landing - t_takeoff
         if not config.min_flight <= flight <= config.max_flight:
+            return None
+    # airborne means no net push between take-off and landing: the plate's velocity change is
+    # only the leg stopper's and the ringing's (zero mean); resting on anything adds g per second
+    i_air = int(np.searchsorted(t, t_takeoff, side='right'))
+    i_stop = m if m >= 0 else n
+    if i_stop - i_air > 1:
+        dv = float(np.trapezoid(f[i_air - o:i_stop - o], t[i_air:i_stop]))
+        if abs(dv) > config.air_dv:
             return None
 
     end = m if m >= 0 else n - 1
