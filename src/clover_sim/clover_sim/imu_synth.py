@@ -136,8 +136,18 @@ class ImuSynth:
         x = plant.specific_force(ts)
         x[:, 2] += vib * c.vibration_g * STANDARD_GRAVITY * np.sin(2 * math.pi * c.vibration_hz * ts)
         x = np.clip(x @ self._R, -lim, lim)           # the ADC clips before the digital filter
-        y, self._zi = signal.sosfilt(self._sos, x, axis=0, zi=self._zi)
-        self._last = y[-1].copy()
+        if n > 16:
+            y, self._zi = signal.sosfilt(self._sos, x, axis=0, zi=self._zi)
+            self._last = y[-1].copy()
+        else:                                        # a few samples: the biquad by hand (fast)
+            b0, b1, b2, _, a1, a2 = self._sos[0]
+            z1, z2 = self._zi[0, 0].copy(), self._zi[0, 1].copy()
+            for xi in x:
+                yi = b0 * xi + z1
+                z1 = b1 * xi - a1 * yi + z2
+                z2 = b2 * xi - a2 * yi
+            self._zi = np.stack([z1, z2])[None]
+            self._last = yi
         return self._last, float(vib[-1])
 
     def sample(self, t: float, plant, t_us: int) -> ImuSample:
