@@ -1,9 +1,15 @@
-"""`clover analyze FILE.mcap`: the jump detector on a recording; table, --json, --plot."""
+"""`clover analyze FILE.mcap`: the jump detector on a recording; table, --json, --plot.
+
+A damaged recording (truncated, a chunk failing its CRC, no summary) is analysed as far as it is
+readable: what was lost goes to stderr and the exit status is 3 (partial) instead of 0."""
 from __future__ import annotations
 
 import argparse
 import json
 import math
+import sys
+
+from clover_msgs_py.bag import EXIT_PARTIAL
 
 from .detector import DetectorConfig, RobotFigures, analyze_arrays, session_stats
 from .errors import AnalysisInputError, NoJumpError
@@ -14,7 +20,8 @@ def register(subparsers) -> None:
     """Add the `analyze` subcommand to the clover dispatcher."""
     p = subparsers.add_parser('analyze', help='detect jumps in an MCAP recording of the IMU',
                               description=__doc__)
-    p.add_argument('file', help='MCAP recording (rosbag2 layout)')
+    p.add_argument('file', help='MCAP recording (rosbag2 layout); a damaged one is read as far '
+                   f'as it is readable (exit status {EXIT_PARTIAL}, what was lost on stderr)')
     p.add_argument('--topic', help='sensor_msgs/Imu topic (default: found, preferring */imu/data_raw)')
     p.add_argument('--json', action='store_true', help='print JSON instead of a table')
     p.add_argument('--plot', metavar='PNG', help='draw the trace with the detected events')
@@ -22,10 +29,11 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def analyze_file(path, topic=None, params_file=None, config: DetectorConfig = DetectorConfig()):
-    """(recording, reports, session stats, params) of one MCAP file."""
+def analyze_file(path, topic=None, params_file=None, config: DetectorConfig = DetectorConfig(),
+                 on_damage=None):
+    """(recording, reports, session stats, params) of one MCAP file (`on_damage`: load_imu)."""
     from clover_sim import model
-    rec = load_imu(path, topic)
+    rec = load_imu(path, topic, on_damage)
     try:
         params = model.load_params(params_file)
     except model.ModelError as exc:
@@ -43,14 +51,23 @@ def _fmt(v: float, scale: float = 1.0, digits: int = 3) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Handler of `clover analyze`."""
-    rec, reports, stats = analyze_file(args.file, args.topic, args.params)
+    damage: list = []
+    rec = None
+    try:
+        rec, reports, stats = analyze_file(args.file, args.topic, args.params,
+                                           on_damage=damage.append)
+    finally:
+        if damage:          # the readable part was analysed: say what was not
+            print(f'clover analyze: {args.file} is damaged (exit {EXIT_PARTIAL}): '
+                  f'{damage[-1].notice("analysed", rec.topic if rec else args.topic)}', file=sys.stderr)
+    status = EXIT_PARTIAL if damage else 0
     if args.plot:
         from .plot import plot_trace
         plot_trace(args.plot, rec.stamps_ns, rec.accel, reports, title=f'{args.file} {rec.topic}')
     if args.json:
         print(json.dumps({'topic': rec.topic, 'jumps': [r.to_dict() for r in reports],
                           'summary': stats.to_dict()}, indent=1))
-        return 0
+        return status
     print(f'{args.file}: {rec.topic}, {len(rec.stamps_ns)} samples, {len(reports)} jump(s)')
     print(f'{"#":>3} {"release s":>12} {"takeoff s":>12} {"landing s":>12} {"flight ms":>10} '
           f'{"v0 m/s":>7} {"apex m":>7} {"E_K J":>7} {"E_P J":>7} {"eff %":>6}  flags')
@@ -63,4 +80,4 @@ def run(args: argparse.Namespace) -> int:
           f'{_fmt(stats.flight_time_std, 1e3, 1)} ms, v0 {_fmt(stats.v0_mean)} +- '
           f'{_fmt(stats.v0_std)} m/s, efficiency {_fmt(stats.efficiency_mean, 100, 1)} +- '
           f'{_fmt(stats.efficiency_std, 100, 1)} %, mu_c fit {_fmt(stats.mu_c_fit, 1e3, 3)} mN m')
-    return 0
+    return status

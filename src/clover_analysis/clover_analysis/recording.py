@@ -21,9 +21,11 @@ class ImuRecording:
     accel: np.ndarray
 
 
-def pick_imu_topic(path, topic: str | None = None) -> str:
-    """The topic to analyze: `topic` if given, else the Imu topic, preferring */imu/data_raw."""
-    topics = list_topics(path)
+def pick_imu_topic(path, topic: str | None = None, on_damage=None) -> str:
+    """The topic to analyze: `topic` if given, else the Imu topic, preferring */imu/data_raw.
+
+    A damaged file: see clover_msgs_py.bag (`on_damage(health)`, else BagPartialError)."""
+    topics = list_topics(path, on_damage)
     imu = [t.name for t in topics if t.type_name == IMU_TYPE]
     if topic is not None:
         if topic not in imu:
@@ -36,11 +38,12 @@ def pick_imu_topic(path, topic: str | None = None) -> str:
     return (raw or imu)[0]
 
 
-def load_imu(path, topic: str | None = None) -> ImuRecording:
-    """Read every Imu message of the chosen topic (BagError/NoImuTopicError: one-line errors)."""
-    name = pick_imu_topic(path, topic)
+def load_imu(path, topic: str | None = None, on_damage=None) -> ImuRecording:
+    """Read every readable Imu message of the chosen topic (BagError/NoImuTopicError: one-line
+    errors); a damaged file calls `on_damage(health)` (else raises BagPartialError)."""
+    name = pick_imu_topic(path, topic, on_damage)
     stamps, accel = [], []
-    for _, _, _, _, msg in read_messages(path, [name]):
+    for _, _, _, _, msg in read_messages(path, [name], on_damage):
         stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
         a = msg.linear_acceleration
         accel.append((a.x, a.y, a.z))

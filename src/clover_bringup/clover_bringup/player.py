@@ -1,9 +1,10 @@
 """Re-publish a rosbag2-layout MCAP recording with its recorded timing.
 
-`Player(path, topics=None)` checks the whole file when it is made: a missing, unreadable,
-truncated or corrupt file, one that is not rosbag2's layout (cdr messages, ros2msg schemas), an
+`Player(path, topics=None)` checks the whole file when it is made: a missing or unreadable file,
+one with nothing readable, one that is not rosbag2's layout (cdr messages, ros2msg schemas), an
 uninstalled message type or a `topics` name the file does not have raise `BagError` (an
-InputError) before any ROS entity exists. `play(node, rate, loop)` then creates one publisher per
+InputError) before any ROS entity exists. A damaged file (truncated, a chunk failing its CRC, no
+summary) plays what is readable; `player.health` then says what was lost (None: file intact). `play(node, rate, loop)` then creates one publisher per
 topic with the recorded offered QoS and publishes the raw CDR bytes, spacing messages by their
 log-time deltas divided by `rate`.
 """
@@ -98,6 +99,7 @@ class Player:
 
     def __init__(self, path: str | Path, topics: Iterable[str] | None = None) -> None:
         self.path = Path(path)
+        self.health = None               # bag.BagHealth of a damaged file
         self.channels = self._scan()
         if topics is not None:
             wanted = [t if t.startswith('/') else '/' + t for t in topics]
@@ -114,7 +116,7 @@ class Player:
         """Read the whole file once (BagError on anything wrong), collecting its channels."""
         found: dict[int, tuple] = {}
         counts: dict[int, int] = {}
-        for schema, channel, _ in bag.iter_raw(self.path, found):
+        for schema, channel, _ in bag.iter_raw(self.path, found, self._damaged):
             counts[channel.id] = counts.get(channel.id, 0) + 1
         out: dict[str, Channel] = {}
         for cid, (schema, channel) in sorted(found.items()):
@@ -132,9 +134,12 @@ class Player:
                                          counts.get(cid, 0))
         return out
 
+    def _damaged(self, health) -> None:
+        self.health = health
+
     def _messages(self):
-        """(topic, log_time_ns, cdr) in file order for the selected topics."""
-        for _, channel, message in bag.iter_raw(self.path):
+        """(topic, log_time_ns, cdr) in file order for the selected topics (the readable ones)."""
+        for _, channel, message in bag.iter_raw(self.path, on_damage=self._damaged):
             if channel.topic in self.channels:
                 yield channel.topic, message.log_time, message.data
 

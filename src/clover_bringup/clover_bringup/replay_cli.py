@@ -1,15 +1,19 @@
 """`clover replay FILE.mcap [--rate R] [--topics T ...] [--loop]`.
 
 Re-publishes a rosbag2-layout MCAP recording with its recorded timing (log-time deltas divided
-by --rate) and the recorded offered QoS. The whole file is checked first: a missing, unreadable,
-truncated or non-rosbag2 file, or a --topics name it does not have, is a one-line error (exit 2)
-and nothing is published. Ctrl-C / SIGTERM stop the replay.
+by --rate) and the recorded offered QoS. The whole file is checked first: a missing file, one
+with nothing readable, a non-rosbag2 file, or a --topics name it does not have, is a one-line
+error (exit 2) and nothing is published. A damaged file (truncated, a chunk failing its CRC, no
+summary or footer) is replayed as far as it is readable: what was lost is said on stderr first
+and the exit status is 3 (partial). Ctrl-C / SIGTERM stop the replay.
 """
 from __future__ import annotations
 
 import argparse
 import signal
 import sys
+
+from clover_msgs_py.bag import EXIT_PARTIAL
 
 from .player import Player
 from .record_cli import _positive
@@ -35,6 +39,9 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     player = Player(args.file, args.topics)          # BagError (exit 2) before any ROS entity
+    if player.health is not None:
+        print(f'clover replay: {args.file} is damaged (exit {EXIT_PARTIAL}): '
+              f'{player.health.notice("replaying")}', file=sys.stderr)
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
@@ -61,4 +68,4 @@ def run(args) -> int:
             signal.signal(sig, handler)
         node.destroy_node()
         context.try_shutdown()
-    return 0
+    return EXIT_PARTIAL if player.health is not None else 0

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Iterator
 
+from .bag_reader import (EXIT_PARTIAL, BagError, BagHealth, BagPartialError, BagReader, Damage,
+                         scan)
 from .errors import InputError, OperationError
 
 _SEPARATOR = '=' * 80
@@ -31,10 +33,6 @@ DEFAULT_QOS_YAML = (
     '  liveliness: 1\n'
     '  liveliness_lease_duration:\n    sec: 2147483647\n    nsec: 4294967295\n'
     '  avoid_ros_namespace_conventions: false\n')
-
-
-class BagError(InputError):
-    """A recording that cannot be read: missing, truncated, not MCAP, or an unknown type."""
 
 
 class BagWriteError(OperationError):
@@ -309,56 +307,48 @@ class CheckpointedBagWriter(BagWriter):
         super().close()
 
 
-# ---------------------------------------------------------------- reader
+# ---------------------------------------------------------------- reader (bag_reader.py)
+#
+# Every reader below reads a damaged file as far as it is readable (bag_reader.BagReader): it
+# yields every message of every intact chunk, then, when anything was damaged, calls
+# `on_damage(health)` with the account of what was lost, or raises BagPartialError (a BagError
+# carrying `.health`) when no callback was given. A file with nothing readable raises BagError.
 
-def _open_reader(path: str | os.PathLike):
-    """Open a file after checking the MCAP magic (BagError otherwise)."""
+def _reader(path: str | os.PathLike) -> BagReader:
     _zstd_ready()
-    p = Path(path)
-    try:
-        stream = open(p, 'rb')
-    except OSError as exc:
-        raise BagError(f'cannot read {p}: {exc.strerror}') from None
-    magic = stream.read(8)
-    stream.seek(0)
-    if magic != b'\x89MCAP0\r\n':
-        stream.close()
-        raise BagError(f'{p} is not an MCAP file')
-    return stream
+    return BagReader(path)
 
 
-def iter_raw(path: str | os.PathLike, channels: dict | None = None):
+def iter_raw(path: str | os.PathLike, channels: dict | None = None, on_damage=None):
     """(schema, channel, message) records in file order with the CDR undecoded (for replay).
 
-    `channels`, if given, collects every channel seen as id -> (schema, channel). BagError on an
-    unreadable file; a truncated one yields its complete chunks first.
+    `channels`, if given, collects every channel seen as id -> (schema, channel).
     """
-    stream = _open_reader(path)
-    try:
-        yield from _iter_stream(stream, {} if channels is None else channels)
-    finally:
-        stream.close()
+    from .bag_reader import finish_pass
+    with _reader(path) as reader:
+        for schema, channel, message in reader.raw():
+            if channels is not None and channel.id not in channels:
+                channels[channel.id] = (schema, channel)
+            yield schema, channel, message
+        if channels is not None:
+            for cid, entry in reader.all_channels().items():
+                channels.setdefault(cid, entry)
+        finish_pass(reader.health, on_damage)
 
 
-def _mcap_errors() -> tuple:
-    import struct
-
-    from mcap.exceptions import McapError
-    return (McapError, struct.error, EOFError, ValueError, KeyError, OSError, IndexError)
-
-
-def read_messages(path: str | os.PathLike, topics: Iterable[str] | None = None
+def read_messages(path: str | os.PathLike, topics: Iterable[str] | None = None, on_damage=None
                   ) -> Iterator[tuple[str, str, int, int, object]]:
     """Yield (topic, type_name, log_time_ns, publish_time_ns, ros_msg) in file order.
 
-    A truncated file yields every message of its complete chunks, then raises BagError.
+    A message that does not decode is skipped and counted in the health (`undecodable`).
     """
     from rclpy.serialization import deserialize_message
-    stream = _open_reader(path)
+
+    from .bag_reader import finish_pass
     wanted = None if topics is None else set(topics)
     classes: dict[int, tuple[str, object]] = {}
-    try:
-        for schema, channel, message in _iter_stream(stream, {}):
+    with _reader(path) as reader:
+        for schema, channel, message in reader.raw():
             if wanted is not None and channel.topic not in wanted:
                 continue
             if channel.id not in classes:
@@ -368,64 +358,34 @@ def read_messages(path: str | os.PathLike, topics: Iterable[str] | None = None
             type_name, cls = classes[channel.id]
             try:
                 msg = deserialize_message(message.data, cls)
-            except Exception:
-                raise BagError(f'{path}: a {type_name} message on {channel.topic} does not '
-                               'decode') from None
+            except Exception:       # noqa: BLE001 - rclpy raises plain exceptions on bad CDR
+                bad = reader.health.undecodable
+                bad[channel.topic] = bad.get(channel.topic, 0) + 1
+                continue
             yield channel.topic, type_name, message.log_time, message.publish_time, msg
-    finally:
-        stream.close()
+        finish_pass(reader.health, on_damage)
 
 
-def _iter_stream(stream, channels: dict):
-    """(schema, channel, message) in file order from the sequential records (truncation-safe).
-
-    `channels` collects every channel seen, as id -> (schema, channel).
-    """
-    from mcap.records import Channel, Chunk, Message, Schema
-    from mcap.stream_reader import StreamReader, breakup_chunk
-    schemas: dict[int, Schema] = {}
-    errors = _mcap_errors()
-    try:
-        records = StreamReader(stream, skip_magic=False, emit_chunks=True).records
-    except errors as exc:
-        raise BagError(f'not a readable MCAP file ({type(exc).__name__})') from None
-    while True:
-        try:
-            record = next(records)
-        except StopIteration:
-            return
-        except errors as exc:
-            raise BagError(f'recording is truncated or corrupt ({type(exc).__name__})') from None
-        if isinstance(record, Chunk):
-            try:
-                inner = breakup_chunk(record, validate_crc=True)
-            except errors as exc:
-                raise BagError(f'recording has a corrupt chunk ({type(exc).__name__})') from None
-        else:
-            inner = [record]
-        for rec in inner:
-            if isinstance(rec, Schema):
-                schemas[rec.id] = rec
-            elif isinstance(rec, Channel):
-                channels[rec.id] = (schemas.get(rec.schema_id), rec)
-            elif isinstance(rec, Message):
-                entry = channels.get(rec.channel_id)
-                if entry is not None:
-                    yield entry[0], entry[1], rec
+def list_topics(path: str | os.PathLike, on_damage=None) -> list[TopicInfo]:
+    """The topics of a recording with their types and readable message counts."""
+    chans: dict[int, tuple] = {}
+    counts: dict[int, int] = {}
+    for _, channel, _ in iter_raw(path, chans, on_damage):
+        counts[channel.id] = counts.get(channel.id, 0) + 1
+    return [TopicInfo(name=ch.topic, type_name=sc.name if sc is not None else '',
+                      message_count=counts.get(cid, 0),
+                      offered_qos_profiles=ch.metadata.get('offered_qos_profiles', ''),
+                      type_hash=ch.metadata.get('topic_type_hash', ''))
+            for cid, (sc, ch) in sorted(chans.items())]
 
 
-def list_topics(path: str | os.PathLike) -> list[TopicInfo]:
-    """The topics of a recording with their types and message counts (scans truncated files)."""
-    stream = _open_reader(path)
-    try:
-        counts: dict[int, int] = {}
-        chans: dict[int, tuple] = {}
-        for _, channel, _ in _iter_stream(stream, chans):
-            counts[channel.id] = counts.get(channel.id, 0) + 1
-        return [TopicInfo(name=ch.topic, type_name=sc.name if sc is not None else '',
-                          message_count=counts.get(cid, 0),
-                          offered_qos_profiles=ch.metadata.get('offered_qos_profiles', ''),
-                          type_hash=ch.metadata.get('topic_type_hash', ''))
-                for cid, (sc, ch) in sorted(chans.items())]
-    finally:
-        stream.close()
+def check(path: str | os.PathLike) -> BagHealth:
+    """The health of a recording (records, chunks, CRCs, summary, topics, damage)."""
+    _zstd_ready()
+    return scan(path)
+
+
+__all__ = ['BagError', 'BagHealth', 'BagPartialError', 'BagReader', 'BagWriteError', 'BagWriter',
+           'CheckpointedBagWriter', 'DEFAULT_QOS_YAML', 'Damage', 'EXIT_PARTIAL', 'TopicInfo',
+           'check', 'iter_raw', 'list_topics', 'message_class', 'message_definition',
+           'read_messages', 'type_hash']
