@@ -32,8 +32,8 @@ _SCHEMA, _CHANNEL, _STATISTICS, _CHUNK_INDEX, _SUMMARY_OFFSET = 0x03, 0x04, 0x0B
 _VALID_OPS = frozenset(range(0x01, 0x10))
 _COMPRESSIONS = ('', 'zstd', 'lz4')
 _MAX_CHUNK_OUT = 1 << 31    # never inflate a chunk beyond 2 GiB, whatever its header says
-# a record header to resynchronise on: a known opcode, then a length below 4 GiB (5 opcodes are
-# top-level messages, only looked for in unchunked files)
+# a record header to resynchronise on: a known opcode, then a length below 4 GiB (schemas,
+# channels and messages are only looked for in unchunked files)
 _CANDIDATE = re.compile(rb'(?=[\x02-\x0f][\x00-\xff]{4}\x00\x00\x00\x00)', re.S)
 
 
@@ -82,16 +82,18 @@ class Damage:
     t_end: int | None = None
     time_exact: bool = False
     lost: dict[str, int] | None = None
+    at_least: bool = False       # `lost` counts only the last chunk's message indexes
 
     @property
     def lost_messages(self) -> int | None:
-        return None if self.lost is None else sum(self.lost.values())
+        """Messages lost, None when not known exactly."""
+        return None if self.lost is None or self.at_least else sum(self.lost.values())
 
     def to_dict(self, t0: int | None = None) -> dict:
         return {'bytes': [self.start, self.end], 'kind': self.kind, 'reason': self.reason,
                 'chunks': self.chunks, 'time_s': _rel(self.t_start, self.t_end, t0),
                 'time_exact': self.time_exact, 'lost_messages': self.lost_messages,
-                'lost': self.lost}
+                'lost': self.lost, 'lost_at_least': self.at_least}
 
 
 @dataclass
@@ -224,7 +226,8 @@ def describe(d: Damage, t0: int | None) -> str:
     if d.lost is None:
         what = ', messages unknown'
     elif d.lost:
-        what = ', ' + _topics_text(d.lost).replace(' (', ': ', 1).rstrip(')')
+        what = (', at least ' if d.at_least else ', ') + \
+            _topics_text(d.lost).replace(' (', ': ', 1).rstrip(')')
     else:
         what = ', no messages'
     chunks = f'{d.chunks} chunk' + ('s' if d.chunks != 1 else '')
@@ -232,7 +235,7 @@ def describe(d: Damage, t0: int | None) -> str:
         return (f'summary section ({where}) damaged ({d.reason}) and not used; the data '
                 'section before it was read')
     if d.kind == 'index':
-        return f'message index ({where}) damaged ({d.reason}) and not used; no messages lost'
+        return f'index data ({where}) damaged ({d.reason}) and not used; no messages lost'
     if d.kind == 'tail' and d.start == d.end:
         return f'file ends at byte {d.end}{when}: {d.reason}'
     if d.kind == 'tail':
@@ -363,7 +366,7 @@ def _chunk_records(body, framing) -> list:
         except Exception as exc:   # noqa: BLE001
             raise _Bad(f'{type(exc).__name__} in a chunk record') from None
         out.append((pos - 9 - length, rec))
-    return out
+    return out, len(data)
 
 
 @dataclass
@@ -375,6 +378,7 @@ class _Rec:
     inner: list | None = None    # a good chunk's records
     error: str | None = None     # a framed chunk whose content is damaged
     framing: tuple | None = None
+    size: int = 0                # a chunk's inflated size
 
 
 # ---------------------------------------------------------------- the reader
@@ -390,8 +394,14 @@ class BagReader:
             raise BagError(f'cannot read {self.path}: {exc.strerror}') from None
         try:
             self._size = os.fstat(self._file.fileno()).st_size
-            head = self._file.read(8)
-            if head != MAGIC:
+            head = self._file.read(18)
+            self._file.seek(max(0, self._size - 8))
+            tail = self._file.read(8)
+            # a damaged leading magic is still MCAP when a Header record or the end magic says so
+            self._bad_magic = head[:8] != MAGIC
+            if self._bad_magic and not ((len(head) == 18 and head[8] == _HEADER and
+                                         head[13:18] == bytes(5)) or
+                                        (self._size > 16 and tail == MAGIC)):
                 raise BagError(f'{self.path} is not an MCAP file')
             self._map = mmap.mmap(self._file.fileno(), 0, access=mmap.ACCESS_READ)
         except BagError:
@@ -414,6 +424,9 @@ class BagReader:
         self._last_good: dict[int, list[int]] = {}
         self._awaiting: list[Damage] = []
         self._read_tail()
+        if self._bad_magic:
+            self.health.damage.append(Damage(0, 8, 'data', 'the file\'s leading magic is wrong',
+                                             lost={}))
 
     # ---- footer and summary, from the end
 
@@ -493,13 +506,13 @@ class BagReader:
             framing = _chunk_framing(body)
             rec = _Rec(_CHUNK, pos, end, framing=framing)
             try:
-                rec.inner = _chunk_records(body, framing)
+                rec.inner, rec.size = _chunk_records(body, framing)
             except _Bad as exc:
                 rec.error = str(exc)
             return rec
         if strict:
-            if opcode == _HEADER or (opcode == _MESSAGE and self._chunked):
-                raise _Bad('not a resync point')
+            if opcode == _HEADER or (opcode in (_MESSAGE, _SCHEMA, _CHANNEL) and self._chunked):
+                raise _Bad('not a resync point')     # in a chunked file: a broken chunk's content
             if opcode == _MSG_INDEX and (length < 6 or (length - 6) % 16):
                 raise _Bad('bad message index length')
         record = _parse_body(opcode, body, exact=strict)
@@ -557,6 +570,7 @@ class BagReader:
                     continue
                 h.chunks += 1
                 lost_chunk = None
+                self._check_chunk_header(rec)
                 yield from self._emit([r for _, r in rec.inner])
                 self._last_good = {}
                 for off, r in rec.inner:
@@ -570,8 +584,8 @@ class BagReader:
                     self._count_index(lost_chunk, rec.record)
                 elif self._last_good.get(rec.record.channel_id, []) != \
                         sorted(rec.record.records):
-                    self._add_damage(Damage(rec.start, rec.end, 'index', 'it does not match '
-                                            'its chunk', lost={}))
+                    self._add_damage(Damage(rec.start, rec.end, 'index', 'a message index does '
+                                            'not match its chunk', lost={}))
                 continue
             lost_chunk = None
             if op in (_SCHEMA, _CHANNEL, _MESSAGE) and not in_summary:
@@ -593,6 +607,20 @@ class BagReader:
             self._add_damage(Damage(n, n, 'tail', 'no summary or footer after the last complete '
                                     'record: a chunk being written when the file ended is lost'))
         self._finish()
+
+    def _check_chunk_header(self, rec: _Rec) -> None:
+        """A good chunk whose header fields outside the CRC (times, size) disagree with its
+        content: index damage (readers that trust the header may filter wrongly), no loss."""
+        from mcap import records as R
+        start, end, size = rec.framing[0], rec.framing[1], rec.framing[2]
+        times = [r.log_time for _, r in rec.inner if isinstance(r, R.Message)]
+        problem = None
+        if times and (min(times), max(times)) != (start, end):
+            problem = 'chunk header times do not match its messages'
+        elif size != rec.size:
+            problem = 'chunk header size does not match its data'
+        if problem:
+            self._add_damage(Damage(rec.start, rec.end, 'index', problem, lost={}))
 
     def _peek_chunk(self, pos: int) -> tuple | None:
         """A chunk header's (start, end) times at `pos` even when the chunk is cut off."""
@@ -629,6 +657,7 @@ class BagReader:
         ch = self.channels.get(index.channel_id) or self._summary_channels.get(index.channel_id)
         topic = ch.topic if ch is not None else f'channel {index.channel_id}'
         d.lost = d.lost or {}
+        d.at_least = d.kind != 'chunk'      # unframed: more chunks may hide in the stretch
         d.lost[topic] = d.lost.get(topic, 0) + len(times)
         d.chunks = max(d.chunks, 1)
         if not d.time_exact or d.kind != 'chunk':
@@ -686,7 +715,9 @@ class BagReader:
             d.time_exact = True
             counted: dict[str, int] = {}
             if all(self._count_from_index(counted, c) for c in idx):
-                d.lost = counted
+                d.lost, d.at_least = counted, False
+            elif not (d.kind == 'chunk' and len(idx) == 1 and d.lost is not None):
+                d.at_least = d.lost is not None
         times = [x for s in h.topics.values() for x in (s.first_ns, s.last_ns)] + \
             [x for d in h.damage for x in (d.t_start, d.t_end) if x is not None]
         if h.start_ns is not None:
