@@ -346,7 +346,8 @@ def test_replay_errors_exit_2_and_publish_nothing(recording, tmp_path):
     path, _ = recording
     truncated = tmp_path / 'truncated.mcap'
     data = path.read_bytes()
-    truncated.write_bytes(data[:len(data) // 2])
+    truncated.write_bytes(data[:200])        # inside the first chunk: nothing readable
+    # (a file with a readable part replays it, exit 3: tests/bringup/test_bag_damage.py)
     text = tmp_path / 'notes.mcap'
     text.write_text('not a recording\n')
     cases = {
@@ -381,7 +382,7 @@ def test_replay_errors_exit_2_and_publish_nothing(recording, tmp_path):
         assert code == 2, (name, code, err)
         assert len(lines) == 1 and lines[0].startswith('clover replay: error:'), (name, err)
         assert 'Traceback' not in err
-    assert 'truncated' in results['truncated'][1] or 'corrupt' in results['truncated'][1]
+    assert 'nothing readable' in results['truncated'][1] and 'truncated' in results['truncated'][1]
     assert 'not an MCAP' in results['not mcap'][1]
     assert '/clover/no/such/topic' in results['unknown topic'][1]
     assert got == [], 'a failing replay published messages'

@@ -116,7 +116,7 @@ def test_recorder_sigkill_after_a_real_jump(tmp_path):
           f'before the kill; footer {"present" if complete else "missing (killed inside a checkpoint)"}')
     assert loss < 1.0 + 0.15, loss
     a = clover(domain, 'analyze', str(path), '--json')
-    assert a.returncode == 0, a.stderr
+    assert a.returncode == (0 if complete else 3), a.stderr       # 3: partial (no footer)
     offline = json.loads(a.stdout)['jumps']
     assert len(offline) == 1
     for key in ('t_release', 't_takeoff', 't_landing', 'flight_time', 'v0', 'efficiency'):
