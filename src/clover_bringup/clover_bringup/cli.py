@@ -2,7 +2,8 @@
 
 Each package registers its subcommands through the `clover.commands` entry-point group: the
 entry point names a function `register(subparsers)` that adds one or more parsers, each with
-`set_defaults(func=handler)`. A handler returns the exit status (0 ok, 1 failed); raising
+`set_defaults(func=handler)`. A handler returns the exit status (0 ok, 1 failed, 3 partial: a
+damaged recording read as far as it is readable, clover_msgs_py.bag.EXIT_PARTIAL); raising
 `InputError` exits 2 and any other `CloverError` exits 1, each with a one-line message.
 """
 from __future__ import annotations
@@ -22,7 +23,9 @@ def build_parser() -> argparse.ArgumentParser:
     """Assemble the top-level parser from every installed package's registered subcommands."""
     parser = argparse.ArgumentParser(
         prog='clover',
-        description='CLOVER jumping-robot stack: model, virtual robot, driver, analysis, operator commands.')
+        description='CLOVER jumping-robot stack: model, virtual robot, driver, analysis, operator commands.',
+        epilog='exit status: 0 done, 1 failed, 2 bad input, 3 partial (a damaged recording was '
+               'read as far as it is readable; what was lost is on stderr)')
     subparsers = parser.add_subparsers(dest='command', metavar='COMMAND', required=True)
     for ep in sorted(entry_points(group=ENTRY_POINT_GROUP), key=lambda e: e.name):
         try:

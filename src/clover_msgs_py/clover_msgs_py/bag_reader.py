@@ -30,6 +30,7 @@ EXIT_PARTIAL = 3            # `clover` exit status: damaged file, the readable p
 _CHUNK, _MSG_INDEX, _DATA_END, _FOOTER, _HEADER, _MESSAGE = 0x06, 0x07, 0x0F, 0x02, 0x01, 0x05
 _SCHEMA, _CHANNEL, _STATISTICS, _CHUNK_INDEX, _SUMMARY_OFFSET = 0x03, 0x04, 0x0B, 0x08, 0x0E
 _VALID_OPS = frozenset(range(0x01, 0x10))
+_MSG_HEAD = struct.Struct('<HIQQ')          # channel id, sequence, log time, publish time
 _COMPRESSIONS = ('', 'zstd', 'lz4')
 _MAX_CHUNK_OUT = 1 << 31    # never inflate a chunk beyond 2 GiB, whatever its header says
 # a record header to resynchronise on: a known opcode, then a length below 4 GiB (schemas,
@@ -275,6 +276,14 @@ def _parse_body(opcode: int, body, exact: bool):
                0x0A: R.AttachmentIndex.read, _STATISTICS: R.Statistics.read,
                0x0C: R.Metadata.read, 0x0D: R.MetadataIndex.read,
                _SUMMARY_OFFSET: R.SummaryOffset.read, _DATA_END: R.DataEnd.read}
+    if opcode == _MSG_INDEX:                   # many 16-byte entries: struct, not streams
+        if len(body) < 6:
+            raise _Bad('short message index')
+        cid, nbytes = struct.unpack_from('<HI', body, 0)
+        if nbytes % 16 or 6 + nbytes > len(body) or (exact and 6 + nbytes != len(body)):
+            raise _Bad('bad message index length')
+        return R.MessageIndex(channel_id=cid, records=list(
+            struct.iter_unpack('<QQ', body[6:6 + nbytes])))
     stream = ReadDataStream(_View(body))
     try:
         if opcode == _MESSAGE:
@@ -357,12 +366,19 @@ def _chunk_records(body, framing) -> list:
             raise _Bad('chunk record runs past the chunk')
         body_i = mv[pos + 9:pos + 9 + length]
         pos += 9 + length
-        if opcode not in (_SCHEMA, _CHANNEL, _MESSAGE):
+        if opcode == _MESSAGE:                          # the hot path: struct, not streams
+            if length < 22:
+                raise _Bad('short message in a chunk')
+            cid, seq, log_time, pub_time = _MSG_HEAD.unpack_from(data, pos - length)
+            out.append((pos - 9 - length, R.Message(channel_id=cid, sequence=seq,
+                                                    log_time=log_time, publish_time=pub_time,
+                                                    data=data[pos - length + 22:pos])))
+            continue
+        if opcode not in (_SCHEMA, _CHANNEL):
             continue                                    # unknown in-chunk record: skip
         stream = ReadDataStream(_View(body_i))
         try:
-            rec = (R.Message.read(stream, length) if opcode == _MESSAGE else
-                   R.Schema.read(stream) if opcode == _SCHEMA else R.Channel.read(stream))
+            rec = R.Schema.read(stream) if opcode == _SCHEMA else R.Channel.read(stream)
         except Exception as exc:   # noqa: BLE001
             raise _Bad(f'{type(exc).__name__} in a chunk record') from None
         out.append((pos - 9 - length, rec))
