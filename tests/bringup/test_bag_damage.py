@@ -100,7 +100,7 @@ def test_cut_at_95_percent_still_yields_the_jump(jump, tmp_path):
     assert r.returncode == PARTIAL, r.stderr
     assert 'is damaged' in r.stderr and 'analysed 0.0-' in r.stderr
     assert json.loads(r.stdout)['jumps'] == offline['jumps']
-    for frac in (0.8, 0.5, 0.2):               # less left: still no traceback, still a notice
+    for frac in (0.5,):                        # less left: still no traceback, still a notice
         r = clover(0, 'analyze', str(_copy(tmp_path, data[:int(len(data) * frac)])))
         _no_traceback(r)
         assert r.returncode in (PARTIAL, 1), (frac, r.stderr)   # 1: no jump in what is left

@@ -59,7 +59,8 @@ def run(args: argparse.Namespace) -> int:
     finally:
         if damage:          # the readable part was analysed: say what was not
             print(f'clover analyze: {args.file} is damaged (exit {EXIT_PARTIAL}): '
-                  f'{damage[-1].notice("analysed", rec.topic if rec else args.topic)}', file=sys.stderr)
+                  f'{damage[-1].notice("analysed", rec.topic if rec else args.topic)}',
+                  file=sys.stderr)
     status = EXIT_PARTIAL if damage else 0
     if args.plot:
         from .plot import plot_trace

@@ -19,7 +19,8 @@ from clover_msgs_py.bag import EXIT_PARTIAL, BagError, check
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         'bag', help='check or recover an MCAP recording',
-        description=__doc__.split('\n\n', 1)[1], formatter_class=argparse.RawDescriptionHelpFormatter)
+        description=__doc__.split('\n\n', 1)[1],
+        formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest='bag_command', metavar='ACTION', required=True)
     c = sub.add_parser('check', help="a recording's health: records, chunks, CRCs, summary, topics",
                        description=f'Exit 0 intact, {EXIT_PARTIAL} damaged, 2 nothing readable.')
