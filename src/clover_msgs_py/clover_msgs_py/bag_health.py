@@ -140,8 +140,10 @@ class BagHealth:
         if self.summary not in ('ok', 'none') and not any(d.kind in ('summary', 'tail')
                                                           for d in self.damage):
             out.append(f'summary/footer {self.summary}')
-        for cid, n in sorted(self.unknown_channel.items()):
-            out.append(f'{n} msgs of channel {cid} skipped: its definition was in a damaged part')
+        if self.unknown_channel:
+            ids = ', '.join(str(c) for c in sorted(self.unknown_channel))
+            out.append(f'{sum(self.unknown_channel.values())} msgs of channel(s) {ids} skipped: '
+                       'their definitions were in a damaged part and no intact summary has them')
         for topic, n in sorted(self.undecodable.items()):
             out.append(f'{n} msgs of {topic} skipped: they do not decode')
         lost = self.lost
