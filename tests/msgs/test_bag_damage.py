@@ -226,3 +226,28 @@ def test_fuzz_reader_never_raises_anything_but_bag_error(fuzz_base, tmp_path, mu
         again, h2 = read_all(tmp_path / 'fuzz-out.mcap')
         assert h2.clean and again == got
         os.unlink(tmp_path / 'fuzz-out.mcap')
+
+
+def test_reading_a_file_the_recorder_is_rewriting(tmp_path):
+    """A reader opened between two checkpoints reads that moment's file, although the next
+    checkpoint truncates its tail and appends (the reader holds a snapshot, no mapping)."""
+    from std_msgs.msg import Float64
+
+    from clover_msgs_py.bag import CheckpointedBagWriter
+    from clover_msgs_py.bag_reader import BagReader
+    p = tmp_path / 'live.mcap'
+    w = CheckpointedBagWriter(p, chunk_size=1 << 30, compression='zstd')
+    w.add_topic('/x', 'std_msgs/msg/Float64')
+    for i in range(200):
+        w.write('/x', Float64(data=float(i)), i, i)
+    w.checkpoint()
+    reader = BagReader(p)
+    for i in range(200, 220):                   # the next checkpoint: a shorter provisional tail
+        w.write('/x', Float64(data=float(i)), i, i)
+    w.checkpoint()
+    with open(p, 'r+b') as f:                   # and a file shorter than the snapshot
+        f.truncate(100)
+    with reader:
+        got = [m.log_time for _, _, m in reader.raw()]
+        assert got == list(range(200)) and reader.health.clean
+    w.close()

@@ -13,7 +13,6 @@ time range, messages lost by topic when the file says, else "unknown").
 """
 from __future__ import annotations
 
-import mmap
 import os
 import struct
 import zlib
@@ -37,28 +36,20 @@ class BagReader:
     def __init__(self, path: str | os.PathLike) -> None:
         self.path = Path(path)
         try:
-            self._file = open(self.path, 'rb')
+            with open(self.path, 'rb') as f:
+                # one snapshot in memory: a file that a recorder truncates and rewrites at each
+                # checkpoint stays consistent (a mapping would fault on the truncated pages)
+                self._buf = f.read()
         except OSError as exc:
-            raise BagError(f'cannot read {self.path}: {exc.strerror}') from None
-        try:
-            self._size = os.fstat(self._file.fileno()).st_size
-            head = self._file.read(18)
-            self._file.seek(max(0, self._size - 8))
-            tail = self._file.read(8)
-            # a damaged leading magic is still MCAP when a Header record or the end magic says so
-            self._bad_magic = head[:8] != MAGIC
-            if self._bad_magic and not ((len(head) == 18 and head[8] == _HEADER and
-                                         head[13:18] == bytes(5)) or
-                                        (self._size > 16 and tail == MAGIC)):
-                raise BagError(f'{self.path} is not an MCAP file')
-            self._map = mmap.mmap(self._file.fileno(), 0, access=mmap.ACCESS_READ)
-        except BagError:
-            self._file.close()
-            raise
-        except (OSError, ValueError) as exc:
-            self._file.close()
-            raise BagError(f'cannot read {self.path}: {exc}') from None
-        self._mv = memoryview(self._map)
+            raise BagError(f'cannot read {self.path}: {exc.strerror or exc}') from None
+        head, self._size = self._buf[:18], len(self._buf)
+        # a damaged leading magic is still MCAP when a Header record or the end magic says so
+        self._bad_magic = head[:8] != MAGIC
+        if self._bad_magic and not ((len(head) == 18 and head[8] == _HEADER and
+                                     head[13:18] == bytes(5)) or
+                                    (self._size > 16 and self._buf[-8:] == MAGIC)):
+            raise BagError(f'{self.path} is not an MCAP file')
+        self._mv = memoryview(self._buf)
         self.health = BagHealth(path=str(self.path), size=self._size)
         self.schemas: dict[int, object] = {}
         self.channels: dict[int, object] = {}
@@ -176,7 +167,7 @@ class BagReader:
 
     def _resync(self, pos: int) -> _Rec | None:
         """The first record after `pos` that validates, or None (damage to the end)."""
-        for m in _CANDIDATE.finditer(self._map, pos):
+        for m in _CANDIDATE.finditer(self._buf, pos):
             try:
                 return self._record_at(m.start(), strict=True)
             except _Bad:
@@ -406,12 +397,9 @@ class BagReader:
         return out
 
     def close(self) -> None:
-        try:
-            self._mv.release()
-            self._map.close()
-        except (BufferError, ValueError):
-            pass
-        self._file.close()
+        """Drop the file's snapshot."""
+        self._mv = memoryview(b'')
+        self._buf = b''
 
     def __enter__(self) -> BagReader:
         return self
