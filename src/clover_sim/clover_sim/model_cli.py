@@ -156,6 +156,78 @@ def cmd_equilibria(args) -> int:
     return 0
 
 
+def _optimum_text(o) -> list[str]:
+    """Human-readable report of one Optimum."""
+    d = o.to_dict()
+    pb = o.problem
+    obj = pb.objective
+
+    def fig(ev: dict) -> str:
+        if ev['efficiency'] is None:
+            return f'no jump ({ev["error"]})'
+        return (f'efficiency {100 * ev["efficiency"]:6.2f} %  apex {ev["apex"]:.4f} m  '
+                f'v0 {ev["v0"]:.3f} m/s  E_P {ev["E_P"]:.4f} J')
+    tag = 'damped' if pb.damped else 'undamped'
+    lines = [f'== {obj}, {pb.mechanics} mechanics, {tag} (seed {o.seed}: {o.agree}/{o.starts} '
+             f'starts agree, {o.evaluations} jumps simulated)',
+             f'demonstrator  {fig(d["baseline"])}',
+             f'optimum       {fig(d["optimum"])}',
+             f'  with mu_c   {fig(d["optimum_damped"])}  (demonstrator: '
+             f'{fig(d["baseline_damped"])})']
+    g = d['gain']
+    if g is not None:
+        lines.append(f'gain          {100 * g:+.2f} pp' if obj == 'efficiency' else
+                     f'gain          {g:+.4f} m')
+    des = d['design']
+    lines.append(f'design        a {1e3 * des["a"]:.2f} mm, c {1e3 * des["c"]:.2f} mm, theta0 '
+                 f'{des["theta0"]:.4f} rad, l0 {1e3 * des["l0"]:.2f} mm, A0 {1e6 * des["A0"]:.2f} mm^2 '
+                 f'= {des["n_bands"]} x {1e6 * des["strip"]:.2f} mm^2, m1 {1e3 * des["m1"]:.2f} g')
+    m, mb = d['measures'], d['baseline_measures']
+    lines.append(f'measures      latch {m["latch_force"]:.3f} N (demo {mb["latch_force"]:.3f}), max '
+                 f'stretch {m["max_strain"]:.3f} ({mb["max_strain"]:.3f}), prestretch '
+                 f'{m["prestretch"]:.3f} ({mb["prestretch"]:.3f}), release torque '
+                 f'{1e3 * m["release_torque"]:.2f} mN m ({1e3 * mb["release_torque"]:.2f})')
+    lines.append('margins       ' + ', '.join(f'{k} {v:+.4f}' for k, v in d['constraints'].items()))
+    lines.append(f'active        {", ".join(o.active) or "none"}')
+    return lines
+
+
+def cmd_optimize(args) -> int:
+    """Band and geometry that maximise efficiency or apex under the builder's limits."""
+    from .model import optimize as opt
+    base = _params(args)
+    mechs = MECHANICS if args.mechanics == 'both' else (args.mechanics,)
+    if args.write_params and len(mechs) > 1:
+        raise ParameterError('--write-params needs one --mechanics (paper or exact), not both')
+    results = []
+    for mech in mechs:
+        pb = opt.make_problem(base, args.objective, mech, args.damped, args.bound, args.limit)
+        results.append(opt.optimize(pb, seed=args.seed, starts=args.starts, screen=args.screen))
+    if args.plot:
+        from pathlib import Path
+        from .model import plots
+        for o in results:
+            path = Path(args.plot)
+            if len(results) > 1:
+                path = path.with_name(f'{path.stem}_{o.problem.mechanics}{path.suffix}')
+            plots.plot_sensitivity(o, opt.sensitivity(o), path)
+            print(f'wrote {path}', file=sys.stderr)
+    if args.write_params:
+        text = opt.params_yaml(results[0])
+        try:
+            with open(args.write_params, 'w', encoding='utf-8') as fh:
+                fh.write(text)
+        except OSError as exc:
+            raise ParameterError(f'cannot write {args.write_params}: {exc.strerror or exc}') from None
+        print(f'wrote {args.write_params}', file=sys.stderr)
+    if args.json:
+        _print_json([o.to_dict() for o in results] if len(results) > 1 else results[0].to_dict())
+        return 0
+    for o in results:
+        print('\n'.join(_optimum_text(o)))
+    return 0
+
+
 def register(subparsers) -> None:
     """Add `clover model` and its subcommands to the clover CLI."""
     model = subparsers.add_parser('model', help="the paper's dynamical model (jump, sweep, fit...)",
@@ -195,6 +267,31 @@ def register(subparsers) -> None:
     p.add_argument('--json', action='store_true')
     _common(p)
     p.set_defaults(func=cmd_fit_friction)
+
+    p = sub.add_parser('optimize', help='band and geometry for the best efficiency or apex',
+                       description='Choose the band (cross-section, cut length, strips) and the '
+                       'geometry (a, c, theta0) that maximise the undamped efficiency or apex under '
+                       'builder limits; seeded Sobol screening + SLSQP (docs/optimize.md).')
+    p.add_argument('--objective', choices=('efficiency', 'apex'), default='efficiency')
+    p.add_argument('--bound', action='append', default=[], metavar='NAME=LO:HI',
+                   help='design range (SI): a, c, theta0, l0, strip, n_bands, m1, prestretch; '
+                   'NAME=V fixes it; repeatable')
+    p.add_argument('--limit', action='append', default=[], metavar='NAME=VALUE',
+                   help='builder limit: latch_force_max [N], strain_max, release_tolerance [rad], '
+                   'release_factor, apex_min [m]; repeatable')
+    p.add_argument('--damped', action='store_true',
+                   help='optimise the jump with the joints\' friction mu_c (default: undamped)')
+    p.add_argument('--seed', type=int, default=1, help='seed of the Sobol screening (default 1)')
+    p.add_argument('--starts', type=int, default=4, help='SLSQP starts (default 4)')
+    p.add_argument('--screen', type=int, default=128, help='screened designs (default 128)')
+    p.add_argument('--json', action='store_true')
+    p.add_argument('--plot', metavar='PNG', help='sensitivity plot around the optimum')
+    p.add_argument('--write-params', metavar='YAML', help='write the optimum as a parameter file')
+    p.add_argument('--params', metavar='FILE', help='base parameter YAML (default: the demonstrator)')
+    p.add_argument('--set', metavar='NAME=VALUE', action='append', default=[], dest='overrides',
+                   help='override one base parameter (SI units), repeatable')
+    p.add_argument('--mechanics', choices=MECHANICS + ('both',), default='paper')
+    p.set_defaults(func=cmd_optimize)
 
     p = sub.add_parser('equilibria', help='rest points and their type (saddle / centre)')
     p.add_argument('--json', action='store_true')

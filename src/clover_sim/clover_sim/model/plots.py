@@ -102,3 +102,34 @@ def plot_curves(results: Sequence[JumpResult], path: str | Path) -> Path:
         ax.legend(fontsize=7)
     axes[0].set_xlim(0, max(r.t_takeoff for r in results) * 1.6)
     return _save(fig, path)
+
+
+def plot_sensitivity(opt, sweeps, path: str | Path) -> Path:
+    """Objective vs each free design variable around an optimum; infeasible points hollow."""
+    n = max(1, len(sweeps))
+    cols = min(3, n)
+    rows = (n + cols - 1) // cols
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.2 * rows), squeeze=False)
+    pb = opt.problem
+    scale, ylabel = (100.0, '$\\eta$ [%]') if pb.objective == 'efficiency' else (1.0, 'apex [m]')
+    best = opt.best.objective(pb.objective) * scale
+    x_opt = opt.params.to_dict()
+    for ax, s in zip(axes.flat, sweeps):
+        ax.plot(s.values, s.objective * scale, '-', color='0.6', lw=0.8)
+        ax.plot(s.values[s.feasible], s.objective[s.feasible] * scale, 'o', ms=3, color='C0',
+                label='feasible')
+        ax.plot(s.values[~s.feasible], s.objective[~s.feasible] * scale, 'o', ms=3, mfc='none',
+                color='C3', label='violates a constraint')
+        ax.axvline(x_opt[s.name], color='k', lw=0.7)
+        ax.axhline(best, color='k', lw=0.5, ls=':')
+        ax.set_xlabel(s.name)
+        ax.set_ylabel(ylabel)
+        ax.grid(True, alpha=0.3)
+    for ax in list(axes.flat)[len(sweeps):]:
+        ax.axis('off')
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle(f'{pb.objective} around the optimum ({pb.mechanics} mechanics, '
+                 f'{"damped" if pb.damped else "undamped"}); active: {", ".join(opt.active)}',
+                 fontsize=9)
+    fig.tight_layout()
+    return _save(fig, path)
