@@ -183,11 +183,13 @@ def _optimum_text(o) -> list[str]:
                  f'{des["theta0"]:.4f} rad, l0 {1e3 * des["l0"]:.2f} mm, A0 {1e6 * des["A0"]:.2f} mm^2 '
                  f'= {des["n_bands"]} x {1e6 * des["strip"]:.2f} mm^2, m1 {1e3 * des["m1"]:.2f} g')
     m, mb = d['measures'], d['baseline_measures']
-    lines.append(f'measures      latch {m["latch_force"]:.3f} N (demo {mb["latch_force"]:.3f}), max '
+    lines.append(f'measures      latch {m["latch_force"]:.3f} N (demo {mb["latch_force"]:.3f}), winding '
+                 f'{m["winding_force"]:.3f} N ({mb["winding_force"]:.3f}), max '
                  f'stretch {m["max_strain"]:.3f} ({mb["max_strain"]:.3f}), prestretch '
                  f'{m["prestretch"]:.3f} ({mb["prestretch"]:.3f}), release torque '
                  f'{1e3 * m["release_torque"]:.2f} mN m ({1e3 * mb["release_torque"]:.2f})')
-    lines.append('margins       ' + ', '.join(f'{k} {v:+.4f}' for k, v in d['constraints'].items()))
+    shown = {k: v for k, v in d['constraints'].items() if k != 'apex' or pb.limits.apex_min > 0}
+    lines.append('margins       ' + ', '.join(f'{k} {v:+.4f}' for k, v in shown.items()))
     lines.append(f'active        {", ".join(o.active) or "none"}')
     return lines
 
@@ -277,7 +279,7 @@ def register(subparsers) -> None:
                    help='design range (SI): a, c, theta0, l0, strip, n_bands, m1, prestretch; '
                    'NAME=V fixes it; repeatable')
     p.add_argument('--limit', action='append', default=[], metavar='NAME=VALUE',
-                   help='builder limit: latch_force_max [N], strain_max, release_tolerance [rad], '
+                   help='builder limit: latch_force_max [N], winding_force_max [N], strain_max, release_tolerance [rad], '
                    'release_factor, apex_min [m]; repeatable')
     p.add_argument('--damped', action='store_true',
                    help='optimise the jump with the joints\' friction mu_c (default: undamped)')

@@ -21,6 +21,9 @@ the demonstrator's parameters exactly.
 Constraints (each g >= 0 when satisfied):
   latch       the latch holding force, DYADS x (net static torque / dh/dtheta) at theta0, is at
               most latch_force_max [N, whole robot]
+  winding     the reel must compress the linkage through the thrust peak: the largest force
+              DYADS x G(theta) / (dh/dtheta) on [theta0, pi/2) is at most winding_force_max
+              [N, whole robot] (demonstrator: 6.6 N)
   strain      the band stretch at theta0 (its largest) is at most strain_max
   prestretch  the stretch at full extension (theta = pi/2) lies within the prestretch bounds
   release     no blockage near the saddle point: the net static torque beats release_factor x
@@ -75,6 +78,7 @@ class Limits:
     """The builder's constraints (see the module docstring)."""
 
     latch_force_max: float = 3.0     # N, whole robot, the latch pin's rated holding force
+    winding_force_max: float = 10.0  # N, whole robot, what the reel and its thread can pull
     strain_max: float = 3.0          # band stretch lambda; the paper's range of interest is < 3
     release_tolerance: float = 0.02  # rad, how early a lax latch may let go
     release_factor: float = 1.0      # multiple of mu_c the release torque must reach
@@ -89,7 +93,7 @@ class Limits:
 
 
 LIMIT_NAMES = tuple(Limits.__dataclass_fields__)
-CONSTRAINTS = ('latch', 'strain', 'prestretch_min', 'prestretch_max', 'release', 'first_law',
+CONSTRAINTS = ('latch', 'winding', 'strain', 'prestretch_min', 'prestretch_max', 'release', 'first_law',
                'apex')
 
 
@@ -178,6 +182,13 @@ def latch_force(params: Params, mechanics: str = 'paper') -> float:
         geometry.dh_dtheta(params, th))
 
 
+def winding_force(params: Params, mechanics: str = 'paper', points: int = 193) -> float:
+    """Largest static force the reel must overcome on [theta0, pi/2), whole robot [N]."""
+    th = np.linspace(params.theta0, 0.5 * math.pi - 1e-3, points)
+    return DYADS * float(np.max(dynamics.net_static_torque(params, th, mechanics)
+                                / geometry.dh_dtheta(params, th)))
+
+
 def prestretch(params: Params) -> float:
     """Band stretch at full extension theta = pi/2 (< 1: slack at the leg stopper)."""
     return float(geometry.l(params, 0.5 * math.pi)) / params.l0
@@ -212,6 +223,8 @@ def constraint_values(problem: Problem, params: Params, ev: 'Evaluation | None' 
     return {
         'latch': 1.0 - latch_force(params, problem.mechanics) / lim.latch_force_max
         if lim.latch_force_max > 0 else -latch_force(params, problem.mechanics),
+        'winding': 1.0 - winding_force(params, problem.mechanics) / lim.winding_force_max
+        if lim.winding_force_max > 0 else -winding_force(params, problem.mechanics),
         'strain': 1.0 - (max_strain(params) - 1.0) / (lim.strain_max - 1.0),
         'prestretch_min': lam_ext - plo,
         'prestretch_max': phi - lam_ext,
@@ -226,7 +239,8 @@ def constraint_values(problem: Problem, params: Params, ev: 'Evaluation | None' 
 
 def measures(problem: Problem, params: Params) -> dict[str, float]:
     """The physical quantities behind the constraints (for reports)."""
-    return {'latch_force': latch_force(params, problem.mechanics), 'max_strain': max_strain(params),
+    return {'latch_force': latch_force(params, problem.mechanics),
+            'winding_force': winding_force(params, problem.mechanics), 'max_strain': max_strain(params),
             'prestretch': prestretch(params),
             'release_torque': release_torque(params, problem.limits.release_tolerance,
                                              problem.mechanics)}
@@ -522,5 +536,5 @@ def make_problem(base: Params, objective: str = 'efficiency', mechanics: str = '
 __all__ = ['BOUND_NAMES', 'CONSTRAINTS', 'DEFAULT_BOUNDS', 'Evaluation', 'LIMIT_NAMES', 'Limits',
            'OBJECTIVES', 'Optimum', 'Problem', 'Sensitivity', 'VARIABLES', 'apply_design',
            'band_layout', 'constraint_values', 'design_of', 'evaluate', 'latch_force',
-           'first_law_ratio', 'make_problem', 'max_strain', 'measures', 'names', 'optimize', 'params_yaml',
+           'first_law_ratio', 'make_problem', 'max_strain', 'measures', 'winding_force', 'names', 'optimize', 'params_yaml',
            'parse_bound', 'parse_limit', 'prestretch', 'release_torque', 'sensitivity']
