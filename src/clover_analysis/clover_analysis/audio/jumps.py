@@ -1,0 +1,181 @@
+"""Jumps out of acoustic onsets: release click, foot engage, leg-stopper spike, landing contact.
+
+The paper's sequence (Laboratory Demonstrator): the latch release click starts the jump; the
+foot engage marks take-off; the leg stopper's high-amplitude spike follows within a few ms with
+a decaying muffled transient; the floor contact ends the flight. Each spike (>= spike_db) is
+tried as the leg stopper; the foot engage is the earliest onset stopper_gap before it (if none
+is heard, the spike itself times the take-off, flagged); the release is the strongest onset
+`decompression` before take-off; the landing is the first onset `flight` after it within
+landing_within_db of the loudest there (the floor contact dominates; a bounce is later). Candidates
+are scored (motor whine ending at the release, foot engage heard, levels) and the best
+non-overlapping ones kept. flight_time = t_landing - t_takeoff, v0 = g flight_time / 2.
+"""
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from .config import AudioConfig
+from .motor import motor_stop_score
+from .onsets import Envelope, Onset, aic_pick, detect_onsets, envelope, whiten
+
+
+@dataclass(frozen=True)
+class AudioJump:
+    """One jump timed from the soundtrack (s from the start of the file)."""
+
+    index: int
+    t_release: float
+    t_takeoff: float
+    t_stopper: float
+    t_landing: float
+    flight_time: float
+    v0: float
+    confidence: float
+    motor_drop_db: float
+    levels_db: tuple   # release, foot engage (nan if not heard), stopper, landing above background
+    flags: tuple
+
+    def to_dict(self) -> dict:
+        """JSON-ready (NaN as None)."""
+        d = asdict(self)
+        d['levels_db'] = [None if not math.isfinite(v) else v for v in self.levels_db]
+        d['flags'] = list(self.flags)
+        return d
+
+
+@dataclass(frozen=True, eq=False)
+class AudioAnalysis:
+    """Everything found in one track."""
+
+    rate: int
+    duration: float
+    jumps: tuple[AudioJump, ...]
+    onsets: tuple[Onset, ...]
+    envelope: Envelope
+    rejected: int   # candidate spikes that did not make a jump
+
+
+FOOT_WINDOW = 0.002   # s, energy window of the foot-engage search (integrates a 0.3-2 ms burst)
+
+
+FOOT_BANDS = ((300.0, 1500.0), (1500.0, 5000.0), (5000.0, 16000.0))  # Hz, of the whitened signal
+
+
+def _band_levels(white: np.ndarray, rate: int, a: int, b: int, w: int):
+    """(level, level 2 ms earlier) in dB of each band, windows ending at samples a+2w..b."""
+    from scipy import signal
+    seg = white[a:b]
+    out = []
+    for lo, hi in FOOT_BANDS:
+        hi = min(hi, 0.45 * rate)
+        xb = signal.sosfilt(signal.butter(2, [lo, hi], 'band', fs=rate, output='sos'), seg)
+        c = np.concatenate([[0.0], np.cumsum(xb * xb)])
+        ends = np.arange(2 * w, len(seg) + 1)
+        lvl = 10 * np.log10((c[ends] - c[ends - w]) / w + 1e-20)
+        pre = 10 * np.log10((c[ends - w] - c[ends - 2 * w]) / w + 1e-20)
+        ref = 10 * np.log10(np.median((c[w:w + 1] - c[:1])) / w + 1e-20)
+        out.append((lvl, pre, ref))
+    return ends, out
+
+
+def find_foot(white: np.ndarray, rate: int, env: Envelope, t_lo: float, t_hi: float,
+              cfg: AudioConfig) -> Onset | None:
+    """The foot engage in [t_lo, t_hi]: the first 2 ms window, in any of three bands of the
+    whitened signal, foot_db above both that band's level over the 30 ms before the search
+    and the 2 ms before it (a rise, not a reverberant tail); refined by AIC; None if not heard.
+    A band-limited thump is found in its own band without the noise of the others."""
+    w = max(4, int(FOOT_WINDOW * rate))
+    lead = int(0.03 * rate)
+    a, b = int(t_lo * rate) - lead, int(t_hi * rate)
+    if a < 0 or b > len(white) or b - a <= lead:
+        return None
+    ends, bands = _band_levels(white, rate, a, b, w)
+    te = (a + ends - 1) / rate
+    in_win = te >= t_lo
+    best = None
+    for lvl, pre, _ref in bands:
+        base = np.median(lvl[~in_win]) if (~in_win).any() else np.median(lvl)
+        ok = (lvl - base >= cfg.foot_db) & (lvl - pre >= cfg.foot_db) & in_win
+        if ok.any():
+            i = int(np.argmax(ok))
+            if best is None or i < best[0]:
+                best = (i, float(np.max(lvl[i:] - base)))
+    if best is None:
+        return None
+    i, peak = best
+    e = a + int(ends[i])
+    lo = max(e - w - int(0.001 * rate), int(t_lo * rate) - w)
+    j = lo + aic_pick(white[lo:e])
+    return Onset(t=j / rate, peak_db=peak, level=math.nan)
+
+
+def _in(onsets, times, lo, hi):
+    i, j = bisect.bisect_left(times, lo), bisect.bisect_right(times, hi)
+    return onsets[i:j]
+
+
+def analyze_samples(x: np.ndarray, rate: int, cfg: AudioConfig = AudioConfig(),
+                    g: float = 9.81) -> AudioAnalysis:
+    """Time every jump in a mono signal."""
+    x = np.asarray(x, dtype=np.float64)
+    white = whiten(x, rate)
+    env = envelope(x, rate, cfg, white)
+    ons = detect_onsets(x, rate, cfg, env, white)
+    times = [o.t for o in ons]
+    cands = []
+    rejected = 0
+    motor_cache: dict[float, tuple[float, float]] = {}
+    for s in ons:
+        if s.peak_db < cfg.spike_db:
+            continue
+        flags = []
+        feet = [o for o in _in(ons, times, s.t - cfg.stopper_gap[1], s.t - cfg.stopper_gap[0])
+                if cfg.foot_db <= o.peak_db < s.peak_db]
+        foot = feet[0] if feet else find_foot(white, rate, env, s.t - cfg.stopper_gap[1],
+                                              s.t - cfg.stopper_gap[0], cfg)
+        t_off = foot.t if foot else s.t
+        if foot is None:
+            flags.append('takeoff_from_stopper')
+        rels = [o for o in _in(ons, times, t_off - cfg.decompression[1], t_off - cfg.decompression[0])
+                if o.peak_db >= cfg.onset_db]
+        window = [o for o in _in(ons, times, t_off + cfg.flight[0], t_off + cfg.flight[1])
+                  if o.peak_db >= cfg.onset_db]
+        if not rels or not window:
+            rejected += 1
+            continue
+        loudest = max(o.peak_db for o in window)
+        land = next(o for o in window if o.peak_db >= loudest - cfg.landing_within_db)
+        rel = max(rels, key=lambda o: (o.peak_db, -o.t))
+        if rel.t not in motor_cache:
+            motor_cache[rel.t] = motor_stop_score(x, rate, rel.t, cfg)
+        score, drop = motor_cache[rel.t]
+        if cfg.require_motor and score < 0.5:
+            rejected += 1
+            continue
+        if score < 0.5:
+            flags.append('no_motor_stop')
+        conf = (0.5 + 0.5 * score) * (1.0 if foot else 0.7)
+        weakest = min(rel.peak_db, s.peak_db, land.peak_db)
+        conf *= float(np.clip(0.5 + (weakest - cfg.onset_db) / 20.0, 0.3, 1.0))
+        if conf < cfg.min_confidence:
+            rejected += 1
+            continue
+        flight = land.t - t_off
+        cands.append(AudioJump(
+            index=0, t_release=rel.t, t_takeoff=t_off, t_stopper=s.t, t_landing=land.t,
+            flight_time=flight, v0=g * flight / 2.0, confidence=conf, motor_drop_db=drop,
+            levels_db=(rel.peak_db, foot.peak_db if foot else math.nan, s.peak_db, land.peak_db),
+            flags=tuple(flags)))
+    kept: list[AudioJump] = []
+    for c in sorted(cands, key=lambda c: (-c.confidence, c.t_release)):
+        if all(c.t_landing < k.t_release or c.t_release > k.t_landing for k in kept):
+            kept.append(c)
+    kept.sort(key=lambda c: c.t_release)
+    jumps = tuple(AudioJump(**{**asdict(c), 'index': i + 1, 'levels_db': c.levels_db,
+                               'flags': c.flags}) for i, c in enumerate(kept))
+    return AudioAnalysis(rate=rate, duration=len(x) / rate, jumps=jumps, onsets=tuple(ons),
+                         envelope=env, rejected=rejected + len(cands) - len(kept))

@@ -1,0 +1,65 @@
+"""Evidence that the reel motor was winding up to a release: a steady whine that stops there.
+
+Every jump of the demonstrator is preceded by the reel compressing the linkage until the latch
+lets go (paper, Laboratory Demonstrator); the firmware stops the reel at the release. A gear
+motor's whine is a set of steady spectral lines: bins that stand motor_prominence_db above
+their 300 Hz neighbourhood in at least 90 % of the STFT frames of the motor_before seconds
+before the release, at a steady level (interquartile range <= 6 dB), and lose at least motor_drop_db of that prominence (median over the frames
+of the same span after it). Speech has lines too, but it pauses and its pitch
+moves, so they do not persist for a second; knocks and rustle have no lines.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy import ndimage, signal
+
+from .config import AudioConfig
+
+NPERSEG = 4096
+LINE_BAND = (100.0, 5000.0)  # Hz, where a gear motor's whine lines are
+STEADY_DB = 6.0   # interquartile range of a line's level over the frames: a motor is steady,
+                  # speech (and its reverberation) swings by tens of dB
+PERSISTENT = 10.0  # percentile: a whine line must be there in 90 % of the frames
+
+
+def _frame_prominence(x: np.ndarray, rate: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per STFT frame and whine-band bin: (level over its 300 Hz neighbourhood's median, level) [dB]."""
+    _f, _t, Z = signal.stft(x, fs=rate, nperseg=NPERSEG, noverlap=NPERSEG * 3 // 4, boundary=None,
+                            padded=False)
+    width = max(5, int(round(300.0 / (rate / NPERSEG))) | 1)
+    lo, hi = _band_bins(rate)
+    S = 20.0 * np.log10(np.abs(Z[max(0, lo - width):hi + width]) + 1e-12)
+    P = S - ndimage.median_filter(S, size=(width, 1), mode='nearest')
+    # a line may wander by ~1 % (motor speed under load): follow it over +-2 bins
+    P = ndimage.maximum_filter(P, size=(5, 1), mode='nearest')
+    S = ndimage.maximum_filter(S, size=(5, 1), mode='nearest')
+    k = lo - max(0, lo - width)
+    return P[k:k + hi - lo], S[k:k + hi - lo]
+
+
+def _band_bins(rate: int) -> tuple[int, int]:
+    """STFT bins of the whine band, 100..5000 Hz."""
+    df = rate / NPERSEG
+    return int(np.ceil(LINE_BAND[0] / df)), int(np.floor(LINE_BAND[1] / df)) + 1
+
+
+def motor_stop_score(x: np.ndarray, rate: int, t_release: float,
+                     cfg: AudioConfig = AudioConfig()) -> tuple[float, float]:
+    """(score 0..1, prominence drop in dB) of a whine ending at t_release (s into x)."""
+    n = len(x)
+    a = int((t_release - cfg.motor_before) * rate)
+    b = int((t_release - 0.03) * rate)
+    c = int((t_release + 0.08) * rate)
+    d = int((t_release + 0.08 + cfg.motor_before) * rate)
+    if a < 0 or d > n or b - a < 2 * NPERSEG or d - c < 2 * NPERSEG:
+        return 0.0, 0.0
+    pb, level = _frame_prominence(x[a:b], rate)
+    before = np.percentile(pb, PERSISTENT, axis=1)
+    q25, q75 = np.percentile(level, [25, 75], axis=1)
+    after = np.median(_frame_prominence(x[c:d], rate)[0], axis=1)
+    lines = (before >= cfg.motor_prominence_db) & (q75 - q25 <= STEADY_DB)
+    if not lines.any():
+        return 0.0, 0.0
+    drop = float(np.median(before[lines] - after[lines]))
+    score = float(np.clip((drop - 0.5 * cfg.motor_drop_db) / cfg.motor_drop_db, 0.0, 1.0))
+    return score, drop
