@@ -29,7 +29,8 @@ class AudioConfig:
     require_motor: bool = True           # the reel's whine must end at the release
     motor_before: float = 1.5            # s of winding looked at before the release
     motor_prominence_db: float = 6.0     # a whine line: this far above its spectral neighbours
-    motor_drop_db: float = 6.0           # ... and falls at least this much after the release
+    motor_drop_db: float = 6.0           # ... and falls after the release: > half of this to
+                                         # count at all, full confidence at 1.5 x
     min_confidence: float = 0.3
 
     def __post_init__(self) -> None:

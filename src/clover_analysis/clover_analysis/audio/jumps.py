@@ -153,7 +153,7 @@ def analyze_samples(x: np.ndarray, rate: int, cfg: AudioConfig = AudioConfig(),
         if rel.t not in motor_cache:
             motor_cache[rel.t] = motor_stop_score(x, rate, rel.t, cfg)
         score, drop = motor_cache[rel.t]
-        if cfg.require_motor and score < 0.5:
+        if cfg.require_motor and score <= 0.0:
             rejected += 1
             continue
         if score < 0.5:
