@@ -18,5 +18,6 @@ setup(
     description="Jump detector, live analysis node and offline analyzer for CLOVER IMU recordings.",
     license='Apache-2.0',
     entry_points={'console_scripts': ['clover_analysis_node = clover_analysis.node:main'],
-                  'clover.commands': ['analyze = clover_analysis.analyze_cli:register']},
+                  'clover.commands': ['analyze = clover_analysis.analyze_cli:register',
+                                      'analyze-audio = clover_analysis.audio.cli:register']},
 )

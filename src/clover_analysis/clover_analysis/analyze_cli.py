@@ -19,6 +19,8 @@ def register(subparsers) -> None:
     p.add_argument('--json', action='store_true', help='print JSON instead of a table')
     p.add_argument('--plot', metavar='PNG', help='draw the trace with the detected events')
     p.add_argument('--params', metavar='FILE', help='robot model YAML (default: the demonstrator)')
+    p.add_argument('--audio', metavar='WAV', help='camera soundtrack: align it and compare timings '
+                   '(docs/audio.md)')
     p.set_defaults(func=run)
 
 
@@ -44,12 +46,17 @@ def _fmt(v: float, scale: float = 1.0, digits: int = 3) -> str:
 def run(args: argparse.Namespace) -> int:
     """Handler of `clover analyze`."""
     rec, reports, stats = analyze_file(args.file, args.topic, args.params)
+    audio = None
+    if getattr(args, 'audio', None):
+        from .audio.align import compare_file
+        audio = compare_file(args.audio, reports, args.params)
     if args.plot:
         from .plot import plot_trace
         plot_trace(args.plot, rec.stamps_ns, rec.accel, reports, title=f'{args.file} {rec.topic}')
     if args.json:
         print(json.dumps({'topic': rec.topic, 'jumps': [r.to_dict() for r in reports],
-                          'summary': stats.to_dict()}, indent=1))
+                          'summary': stats.to_dict(),
+                          **({'audio': audio.to_dict()} if audio else {})}, indent=1))
         return 0
     print(f'{args.file}: {rec.topic}, {len(rec.stamps_ns)} samples, {len(reports)} jump(s)')
     print(f'{"#":>3} {"release s":>12} {"takeoff s":>12} {"landing s":>12} {"flight ms":>10} '
@@ -63,4 +70,6 @@ def run(args: argparse.Namespace) -> int:
           f'{_fmt(stats.flight_time_std, 1e3, 1)} ms, v0 {_fmt(stats.v0_mean)} +- '
           f'{_fmt(stats.v0_std)} m/s, efficiency {_fmt(stats.efficiency_mean, 100, 1)} +- '
           f'{_fmt(stats.efficiency_std, 100, 1)} %, mu_c fit {_fmt(stats.mu_c_fit, 1e3, 3)} mN m')
+    if audio:
+        print('\n'.join(audio.lines()))
     return 0

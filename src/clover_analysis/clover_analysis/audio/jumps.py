@@ -139,7 +139,7 @@ def analyze_samples(x: np.ndarray, rate: int, cfg: AudioConfig = AudioConfig(),
                                               s.t - cfg.stopper_gap[0], cfg)
         t_off = foot.t if foot else s.t
         if foot is None:
-            flags.append('takeoff_from_stopper')
+            flags.append('single_takeoff_onset')
         rels = [o for o in _in(ons, times, t_off - cfg.decompression[1], t_off - cfg.decompression[0])
                 if o.peak_db >= cfg.onset_db]
         window = [o for o in _in(ons, times, t_off + cfg.flight[0], t_off + cfg.flight[1])

@@ -4,8 +4,7 @@ Every jump of the demonstrator is preceded by the reel compressing the linkage u
 lets go (paper, Laboratory Demonstrator); the firmware stops the reel at the release. A gear
 motor's whine is a set of steady spectral lines: bins that stand motor_prominence_db above
 their 300 Hz neighbourhood in at least 90 % of the STFT frames of the motor_before seconds
-before the release, at a steady level (interquartile range <= 6 dB), and lose at least motor_drop_db of that prominence (median over the frames
-of the same span after it). Speech has lines too, but it pauses and its pitch
+X Speech has lines too, but it pauses and its pitch
 moves, so they do not persist for a second; knocks and rustle have no lines.
 """
 from __future__ import annotations
@@ -19,7 +18,9 @@ NPERSEG = 4096
 LINE_BAND = (100.0, 5000.0)  # Hz, where a gear motor's whine lines are
 STEADY_DB = 6.0   # interquartile range of a line's level over the frames: a motor is steady,
                   # speech (and its reverberation) swings by tens of dB
-PERSISTENT = 10.0  # percentile: a whine line must be there in 90 % of the frames
+PERSISTENT = 10.0
+STOP_WITHIN = 0.05  # s: the reel stops at the release (the firmware's reel; a coast of tens of ms)
+AFTER = 0.4         # s looked at after that: the whine must be gone right after the release  # percentile: a whine line must be there in 90 % of the frames
 
 
 def _frame_prominence(x: np.ndarray, rate: int) -> tuple[np.ndarray, np.ndarray]:
@@ -49,8 +50,8 @@ def motor_stop_score(x: np.ndarray, rate: int, t_release: float,
     n = len(x)
     a = int((t_release - cfg.motor_before) * rate)
     b = int((t_release - 0.03) * rate)
-    c = int((t_release + 0.08) * rate)
-    d = int((t_release + 0.08 + cfg.motor_before) * rate)
+    c = int((t_release + STOP_WITHIN) * rate)
+    d = int((t_release + STOP_WITHIN + AFTER) * rate)
     if a < 0 or d > n or b - a < 2 * NPERSEG or d - c < 2 * NPERSEG:
         return 0.0, 0.0
     pb, level = _frame_prominence(x[a:b], rate)
