@@ -25,6 +25,8 @@ from .synth import arrays, session, truth_times, write_mcap
 
 CLOVER = Path(sys.prefix) / 'bin' / 'clover'
 MATCH = 0.02  # s: a detected jump belongs to the true one whose take-off is this close
+_FIG = RobotFigures.load(None)
+CFG = AudioConfig.for_robot(_FIG.E_P, _FIG.m_T, _FIG.g)   # what the CLI uses for the demonstrator
 
 
 def _jumps(rng, n, prof):
@@ -103,7 +105,7 @@ def test_flight_time_accuracy_over_drawn_soundtracks():
         prof = jump_profile.build_profile(params)
         tr = S.jump_track(_jumps(rng, 3, prof), seed=100 + k, rate=int(rng.choice([44100, 48000])),
                           channels=int(rng.choice([1, 2])))
-        e, m, f = _score(tr, analyze_samples(tr.samples.mean(axis=1), tr.rate))
+        e, m, f = _score(tr, analyze_samples(tr.samples.mean(axis=1), tr.rate, CFG))
         errs += e
         missed += m
         false += f
@@ -120,7 +122,7 @@ def test_each_range_at_its_hard_edge(name):
     rng = np.random.default_rng(zlib.crc32(name.encode()))
     prof = jump_profile.build_profile(jump_profile.load())
     tr = S.jump_track(_jumps(rng, 3, prof), seed=7, ranges=ranges)
-    errs, missed, false = _score(tr, analyze_samples(tr.samples[:, 0], tr.rate))
+    errs, missed, false = _score(tr, analyze_samples(tr.samples[:, 0], tr.rate, CFG))
     assert false == 0 and missed == 0, (missed, false)
     assert np.max(np.abs(errs)) <= 8.5e-3        # at worst the leg stopper times the take-off
     assert np.median(np.abs(errs)) <= 0.5e-3
@@ -132,7 +134,7 @@ def test_all_hard_edges_together_reports_nothing_wrong():
     rng = np.random.default_rng(3)
     prof = jump_profile.build_profile(jump_profile.load())
     tr = S.jump_track(_jumps(rng, 3, prof), seed=3, ranges=S.Ranges().edge(True))
-    an = analyze_samples(tr.samples[:, 0], tr.rate)
+    an = analyze_samples(tr.samples[:, 0], tr.rate, CFG)
     errs, missed, false = _score(tr, an)
     assert false == 0
     assert all(abs(e) <= 10e-3 for e in errs)
@@ -141,7 +143,7 @@ def test_all_hard_edges_together_reports_nothing_wrong():
 def test_no_false_jumps_in_ten_minutes_of_handling_noise():
     """Speech, table knocks (also knock-knock), rustle, bumps and reel runs without a release."""
     tr = S.handling_track(600.0, seed=11, knock_rate=0.2)
-    an = analyze_samples(tr.samples[:, 0], tr.rate)
+    an = analyze_samples(tr.samples[:, 0], tr.rate, CFG)
     assert len(an.onsets) > 500          # the noise is busy, not silent
     assert an.jumps == (), [(j.t_release, j.flight_time) for j in an.jumps]
 
@@ -152,8 +154,8 @@ def test_motor_requirement_is_what_rejects_knock_patterns():
     prof = jump_profile.build_profile(jump_profile.load())
     js = [dataclasses.replace(j, wind_start=j.t_release - 0.01) for j in _jumps(rng, 1, prof)]
     tr = S.jump_track(js, seed=5)
-    assert analyze_samples(tr.samples[:, 0], tr.rate).jumps == ()
-    an = analyze_samples(tr.samples[:, 0], tr.rate, AudioConfig(require_motor=False))
+    assert analyze_samples(tr.samples[:, 0], tr.rate, CFG).jumps == ()
+    an = analyze_samples(tr.samples[:, 0], tr.rate, dataclasses.replace(CFG, require_motor=False))
     assert len(an.jumps) == 1 and 'no_motor_stop' in an.jumps[0].flags
     assert an.jumps[0].confidence < 0.8
 
@@ -171,7 +173,7 @@ def imu_and_audio():
 
 def test_alignment_recovers_the_clock_relation(imu_and_audio):
     s, _st, _a, reports, tr = imu_and_audio
-    an = analyze_samples(tr.samples[:, 0], tr.rate)
+    an = analyze_samples(tr.samples[:, 0], tr.rate, CFG)
     cmp = compare('x.wav', list(an.jumps), reports)
     assert len(cmp.rows) == 3 and cmp.unmatched_audio == 0 and cmp.unmatched_imu == 0
     al = cmp.alignment
@@ -186,7 +188,7 @@ def test_alignment_recovers_the_clock_relation(imu_and_audio):
 
 def test_alignment_without_common_jumps_is_an_error(imu_and_audio):
     _s, _st, _a, reports, tr = imu_and_audio
-    an = analyze_samples(tr.samples[:, 0], tr.rate)
+    an = analyze_samples(tr.samples[:, 0], tr.rate, CFG)
     shifted = [dataclasses.replace(j, t_takeoff=j.t_takeoff + 0.1 * i) for i, j in enumerate(an.jumps)]
     cmp = compare('x.wav', shifted, reports)   # one pair still matches: the others are reported
     assert len(cmp.rows) == 1 and cmp.unmatched_audio == 2

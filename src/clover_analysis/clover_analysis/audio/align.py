@@ -161,12 +161,10 @@ def compare(path: str, audio_jumps, imu_reports, tolerance: float = 0.03) -> Com
 
 def compare_file(path, imu_reports, params_file=None, cfg=None) -> Comparison:
     """`clover analyze --audio`: time the WAV's jumps and compare them with the IMU's."""
+    from ..detector import RobotFigures
     from . import AudioConfig, analyze_wav
-    g = 9.81
-    if params_file:
-        from ..detector import RobotFigures
-        g = RobotFigures.load(params_file).g
-    _audio, an = analyze_wav(path, cfg or AudioConfig(), g)
+    fig = RobotFigures.load(params_file)
+    _audio, an = analyze_wav(path, cfg or AudioConfig.for_robot(fig.E_P, fig.m_T, fig.g), fig.g)
     if not an.jumps:
         raise AlignmentError(f'{path}: no jump found in the soundtrack')
     return compare(str(path), list(an.jumps), imu_reports)

@@ -16,7 +16,8 @@ def register(subparsers) -> None:
     p.add_argument('file', help='WAV: mono/stereo, 16/24/32-bit PCM or float, 44.1/48 kHz')
     p.add_argument('--json', action='store_true', help='print JSON instead of a table')
     p.add_argument('--plot', metavar='PNG', help='draw the level and each jump\'s events')
-    p.add_argument('--params', metavar='FILE', help='robot model YAML, for g (default: the demonstrator)')
+    p.add_argument('--params', metavar='FILE', help='robot model YAML: g, and the longest possible '
+                   'flight from its stored energy (default: the demonstrator)')
     p.add_argument('--no-motor', action='store_true',
                    help='do not require the reel motor\'s whine to stop at the release '
                         '(inaudible motor; more false jumps in handling noise)')
@@ -25,11 +26,10 @@ def register(subparsers) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Handler of `clover analyze-audio`."""
-    g = 9.81
-    if args.params:
-        from ..detector import RobotFigures
-        g = RobotFigures.load(args.params).g
-    cfg = AudioConfig(require_motor=not args.no_motor)
+    from ..detector import RobotFigures
+    fig = RobotFigures.load(args.params)
+    g = fig.g
+    cfg = AudioConfig.for_robot(fig.E_P, fig.m_T, g, require_motor=not args.no_motor)
     audio, an = analyze_wav(args.file, cfg, g)
     if args.plot:
         from .plot import plot_audio

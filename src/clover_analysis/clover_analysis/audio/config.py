@@ -33,6 +33,14 @@ class AudioConfig:
                                          # count at all, full confidence at 1.5 x
     min_confidence: float = 0.3
 
+    @classmethod
+    def for_robot(cls, E_P: float, m_T: float, g: float, **kw) -> 'AudioConfig':
+        """Flight window capped by physics: no jump beats 100 % efficiency, so
+        flight <= 2 sqrt(2 E_P / m_T) / g (+5 %); per dyad E_P, m_T as in the model."""
+        top = 1.05 * 2.0 * math.sqrt(2.0 * E_P / m_T) / g
+        lo = cls.flight[0] if 'flight' not in kw else kw['flight'][0]
+        return cls(**({'flight': (lo, max(top, 1.01 * lo))} | kw))
+
     def __post_init__(self) -> None:
         for f in fields(self):
             v = getattr(self, f.name)

@@ -132,6 +132,8 @@ def analyze_samples(x: np.ndarray, rate: int, cfg: AudioConfig = AudioConfig(),
     for s in ons:
         if s.peak_db < cfg.spike_db:
             continue
+        if any(o.peak_db > s.peak_db for o in _in(ons, times, s.t, s.t + cfg.stopper_gap[1])):
+            continue   # a louder sound follows within the gap: s is the foot engage, not the stopper
         flags = []
         feet = [o for o in _in(ons, times, s.t - cfg.stopper_gap[1], s.t - cfg.stopper_gap[0])
                 if cfg.foot_db <= o.peak_db < s.peak_db]

@@ -1,7 +1,7 @@
 """Acoustic onsets: a whitened energy envelope against its running background, refined by AIC.
 
-Whitening: a linear-prediction error filter (order 32, fitted every 0.5 s to the median
-autocorrelation of its 50 ms sub-blocks, so a few loud events do not bias it) removes what is
+Whitening: a linear-prediction error filter (order 32, fitted every 0.5 s to the mean
+autocorrelation of the quieter half of its 50 ms sub-blocks, so loud events do not bias it) removes what is
 predictable - the motor whine's lines, hum, the pink room noise's colour - and keeps what is
 not: the first samples of a click or an impact pass unchanged (the standard prewhitening of
 impulse detection in machine diagnostics). Coarse: frames (hop ~0.25 ms) whose band energy is onset_db above the running-median background
@@ -42,6 +42,7 @@ ORDER = 32
 REGION = 0.5    # s, one prediction filter per region
 SUB = 0.05      # s, sub-blocks whose median autocorrelation fits it
 MERGE = 0.001   # s, onsets closer than this are one sound
+LAG_WINDOW = np.exp(-0.5 * (2 * np.pi * 0.002 * np.arange(64)) ** 2)  # Gaussian, ~40 Hz at 44.1 kHz
 
 
 def whiten(x: np.ndarray, rate: int) -> np.ndarray:
@@ -60,12 +61,13 @@ def whiten(x: np.ndarray, rate: int) -> np.ndarray:
             blocks = blocks - blocks.mean(axis=1, keepdims=True)
             F = np.fft.rfft(blocks, 2 * nsub, axis=1)
             ac = np.fft.irfft(np.abs(F) ** 2, axis=1)[:, : p + 1]
-            ok = ac[:, 0] > 0
-            r = np.median(ac[ok] / ac[ok, :1], axis=0) if ok.any() else np.eye(1, p + 1)[0]
+            quiet = ac[:, 0] <= np.median(ac[:, 0])   # the quieter half: no loud event
+            r = ac[quiet].mean(axis=0)                 # a mean of autocorrelations stays valid
+            r = r / r[0] if r[0] > 0 else np.eye(1, p + 1)[0]
         else:
             r = np.eye(1, p + 1)[0]
-        r = r.copy()
-        r[0] *= 1.0 + 1e-6
+        r = r * LAG_WINDOW[: p + 1]   # bandwidth expansion and a -40 dB white floor keep the
+        r[0] *= 1.0 + 1e-4             # predictor well-conditioned when a whine dominates
         try:
             coef = linalg.solve_toeplitz(r[:p], r[1: p + 1])
         except (linalg.LinAlgError, ValueError):
