@@ -140,10 +140,12 @@ def _add(y: np.ndarray, x: np.ndarray, t: float, fs: int, gain: float) -> None:
 
 def pink_noise(rng, n: int) -> np.ndarray:
     """Unit-RMS noise with a 1/f power spectrum above 50 Hz (room/HVAC-like)."""
-    spec = rng.standard_normal(n // 2 + 1) + 1j * rng.standard_normal(n // 2 + 1)
-    f = np.fft.rfftfreq(n, 1.0)
-    spec /= np.sqrt(np.maximum(f * n, 50.0))
-    x = np.fft.irfft(spec, n)
+    from scipy import fft
+    m = n // 2 + 1
+    spec = (rng.standard_normal(m, dtype=np.float32)
+            + 1j * rng.standard_normal(m, dtype=np.float32)).astype(np.complex64)
+    spec /= np.sqrt(np.maximum(np.arange(m, dtype=np.float32), 50.0))
+    x = fft.irfft(spec, n)   # float32: half the memory and time of 10 min at 48 kHz
     return x / (np.std(x) or 1.0)
 
 
@@ -208,7 +210,7 @@ def _jump_sounds(y, rng, fs, j: JumpSound, p: dict, to_audio) -> None:
 def _finish(y, rng, fs, p: dict, channels: int) -> np.ndarray:
     """Reverberate, add room noise, make channels, keep the peak below full scale."""
     ir = room_ir(rng, fs, p['rt60'], p['drr_db'])
-    wet = signal.oaconvolve(y, ir)[: len(y)]
+    wet = signal.oaconvolve(y.astype(np.float32), ir.astype(np.float32))[: len(y)]
     out = np.empty((len(y), channels))
     for c in range(channels):
         delay = 0 if c == 0 else int(rng.integers(0, max(1, int(0.0003 * fs))))
