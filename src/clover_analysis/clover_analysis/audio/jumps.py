@@ -66,7 +66,7 @@ FOOT_BANDS = ((300.0, 1500.0), (1500.0, 5000.0), (5000.0, 16000.0))  # Hz, of th
 
 
 def _band_levels(white: np.ndarray, rate: int, a: int, b: int, w: int):
-    """(level, level 2 ms earlier) in dB of each band, windows ending at samples a+2w..b."""
+    """(level, level one window earlier) in dB per band, windows ending at samples a+2w..b."""
     from scipy import signal
     seg = white[a:b]
     out = []
@@ -77,8 +77,7 @@ def _band_levels(white: np.ndarray, rate: int, a: int, b: int, w: int):
         ends = np.arange(2 * w, len(seg) + 1)
         lvl = 10 * np.log10((c[ends] - c[ends - w]) / w + 1e-20)
         pre = 10 * np.log10((c[ends - w] - c[ends - 2 * w]) / w + 1e-20)
-        ref = 10 * np.log10(np.median((c[w:w + 1] - c[:1])) / w + 1e-20)
-        out.append((lvl, pre, ref))
+        out.append((lvl, pre))
     return ends, out
 
 
@@ -97,7 +96,7 @@ def find_foot(white: np.ndarray, rate: int, env: Envelope, t_lo: float, t_hi: fl
     te = (a + ends - 1) / rate
     in_win = te >= t_lo
     best = None
-    for lvl, pre, _ref in bands:
+    for lvl, pre in bands:
         base = np.median(lvl[~in_win]) if (~in_win).any() else np.median(lvl)
         ok = (lvl - base >= cfg.foot_db) & (lvl - pre >= cfg.foot_db) & in_win
         if ok.any():

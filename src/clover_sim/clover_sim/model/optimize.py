@@ -361,18 +361,13 @@ class _Scaled:
             e = evaluate(pb, params)
             cons = constraint_values(pb, params, e)
             self.evaluations += 1
-            f = -e.objective(pb.objective) / _scale(pb)
+            f = -e.objective(pb.objective)
             if not math.isfinite(f):
                 f = 1.0  # no jump: worse than any jump
         except ParameterError:
             f, cons = 1.0, {k: -1.0 for k in CONSTRAINTS}
         self.cache[key] = (f, cons)
         return f, cons
-
-
-def _scale(problem: Problem) -> float:
-    """Objective scale for the optimiser: efficiency as is, apex relative to 1 m."""
-    return 1.0
 
 
 def _violation(cons: Mapping[str, float]) -> float:
@@ -417,7 +412,7 @@ def optimize(problem: Problem, seed: int = 1, starts: int = 4, screen: int = 128
     agree = sum(1 for r in results if not r[0] and abs(r[1] - fbest) <= 1e-4)
     design = fn.design(ubest)
     layout = band_layout(design['A0'], problem.bounds['strip'], problem.bounds['n_bands'])
-    if layout is None:  # A0 in a gap between n x strip ranges: fall back to the nearest layout
+    if layout is None:  # A0 in a gap between the n x strip ranges (strip bounds too narrow)
         raise ModelError(f'A0 = {design["A0"]:.3g} m^2 is not n x strip for any n in bounds')
     params = apply_design(problem.base, design)
     best = evaluate(problem, params)
