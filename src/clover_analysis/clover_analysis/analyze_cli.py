@@ -26,6 +26,8 @@ def register(subparsers) -> None:
     p.add_argument('--json', action='store_true', help='print JSON instead of a table')
     p.add_argument('--plot', metavar='PNG', help='draw the trace with the detected events')
     p.add_argument('--params', metavar='FILE', help='robot model YAML (default: the demonstrator)')
+    p.add_argument('--audio', metavar='WAV', help='camera soundtrack: align it and compare timings '
+                   '(docs/audio.md)')
     p.set_defaults(func=run)
 
 
@@ -61,18 +63,25 @@ def run(args: argparse.Namespace) -> int:
                   f'{damage[-1].notice("analysed", rec.topic if rec else args.topic)}',
                   file=sys.stderr)
     status = EXIT_PARTIAL if damage else 0
+    audio = None
+    if getattr(args, 'audio', None):
+        from .audio.align import compare_file
+        audio = compare_file(args.audio, reports, args.params)
     if args.plot:
         from .plot import plot_trace
         plot_trace(args.plot, rec.stamps_ns, rec.accel, reports, title=f'{args.file} {rec.topic}')
     none = f'{args.file}: no jump found in {rec.topic} ({len(rec.stamps_ns)} samples)'
     if args.json:
         print(json.dumps({'topic': rec.topic, 'jumps': [r.to_dict() for r in reports],
-                          'summary': stats.to_dict()}, indent=1))
+                          'summary': stats.to_dict(),
+                          **({'audio': audio.to_dict()} if audio else {})}, indent=1))
         if not reports:
             print(none, file=sys.stderr)        # stdout stays pure JSON
         return status
     if not reports:
         print(none)
+        if audio:
+            print('\n'.join(audio.lines()))
         return status
     print(f'{args.file}: {rec.topic}, {len(rec.stamps_ns)} samples, {len(reports)} jump(s)')
     print(f'{"#":>3} {"release s":>12} {"takeoff s":>12} {"landing s":>12} {"flight ms":>10} '
@@ -86,4 +95,6 @@ def run(args: argparse.Namespace) -> int:
           f'{_fmt(stats.flight_time_std, 1e3, 1)} ms, v0 {_fmt(stats.v0_mean)} +- '
           f'{_fmt(stats.v0_std)} m/s, efficiency {_fmt(stats.efficiency_mean, 100, 1)} +- '
           f'{_fmt(stats.efficiency_std, 100, 1)} %, mu_c fit {_fmt(stats.mu_c_fit, 1e3, 3)} mN m')
+    if audio:
+        print('\n'.join(audio.lines()))
     return status
