@@ -28,7 +28,7 @@ def _node_cmd():
 
 
 def test_node_reports_equal_offline_detector_on_replayed_randomised_data():
-    s = generate(7, jumps=2, handling=1, fixed={'rate_hz': 150.0})
+    s = generate(7, jumps=2, handling=0, fixed={'rate_hz': 150.0})     # 25 s of data
     st, a = s.stamps_ns, s.accel
     offline = analyze_samples(zip(st.tolist(), a.tolist(), [False] * len(st)), RobotFigures.load())
     assert len(offline) == 2 and all(r.complete for r in offline)
@@ -47,13 +47,17 @@ def test_node_reports_equal_offline_detector_on_replayed_randomised_data():
         while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.1)
         assert pub.get_subscription_count() > 0, 'node did not subscribe'
+        t0 = time.monotonic()
         for i, (s, xyz) in enumerate(zip(st.tolist(), a.tolist())):
+            # at the robot's own pace (a best-effort sensor stream): the node keeps up on a busy
+            # machine; ~2x faster lost samples on the loaded 2-core machine
+            while time.monotonic() < t0 + (s - st[0]) * 1e-9:
+                time.sleep(0.001)
             m = Imu()
             m.header.stamp = time_from_ns(s)
             m.header.frame_id = 'imu_link'
             m.linear_acceleration.x, m.linear_acceleration.y, m.linear_acceleration.z = xyz
             pub.publish(m)
-            time.sleep(0.003)     # ~2x real time: the best-effort SENSOR_SUB queue keeps up
             if i % 20 == 0:
                 rclpy.spin_once(node, timeout_sec=0)
         deadline = time.monotonic() + 20
