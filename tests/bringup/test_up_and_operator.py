@@ -102,10 +102,14 @@ def test_operator_errors_on_a_live_virtual_robot():
 def test_wind_while_disconnected(tmp_path):
     domain = ros_domain()
     with up(domain, '--port', str(tmp_path / 'no-robot-here')) as stack:
-        wait_until(lambda: '] ready:' in stack.output(), 30, 'clover up ready')
+        # no robot: the stack never says ready (issue 12), but the driver answers, refusing
+        wait_until(lambda: 'link disconnected' in stack.output(), 30, 'the driver up, link down')
         wait_until(lambda: 'link is disconnected' in clover(domain, 'wind').stderr, 20, 'wind refused: link down')
         r = clover(domain, 'arm')
         assert r.returncode == 1 and 'link is disconnected' in r.stderr
+        r = clover(domain, 'ready', '--timeout', '3')
+        assert r.returncode == 1 and 'driver: waiting for link up' in r.stderr, r.stdout + r.stderr
+        assert '[up] ready:' not in stack.output()
 
 
 def test_no_stack_running_is_a_clear_error():

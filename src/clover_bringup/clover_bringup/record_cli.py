@@ -69,11 +69,15 @@ def run(args) -> int:
         raise InputError(f'{args.out}: the output file name must end in .mcap')
     import rclpy
     from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
 
     from clover_msgs_py.contract.readiness import ReadinessReporter
+    from clover_msgs_py.contract.stopping import stop_on_signals
 
+    # SIGINT/SIGTERM end the loop; the file is finalised while the context is still valid
+    stop = stop_on_signals()
     context = rclpy.Context()
-    rclpy.init(context=context)
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     tty = sys.stderr.isatty()
 
     def show(status: RecorderStatus) -> None:
@@ -92,7 +96,7 @@ def run(args) -> int:
         executor.add_node(node)
         deadline = None if args.duration is None else time.monotonic() + args.duration
         try:
-            while context.ok():
+            while context.ok() and not stop.is_set():
                 if deadline is not None:
                     left = deadline - time.monotonic()
                     if left <= 0:

@@ -27,7 +27,6 @@ from .record_cli import NODE_NAME as RECORDER_NODE
 from .supervisor import Supervisor
 
 STOP_ORDER = ['driver', 'analysis', 'sim', 'record']
-READY_TIMEOUT = 60.0          # s after the last start before `clover up` gives up
 WAITING_EVERY = 10.0          # s between "waiting for ..." lines while not ready
 
 
@@ -122,10 +121,11 @@ def run(args) -> int:
 
 
 def _wait_ready(sup: Supervisor, monitor) -> int | None:
-    """Wait until every node reports ready (None), a stop is asked for (0), a child dies or the
-    stack is not ready after READY_TIMEOUT (1, with the reason)."""
-    t0 = time.monotonic()
-    next_note = t0 + WAITING_EVERY
+    """Wait until every node reports ready (None), a stop is asked for (0) or a child dies (1).
+
+    No time limit (a real robot may be switched on later): every WAITING_EVERY s it says what
+    is missing; clients wait with their own timeouts."""
+    next_note = time.monotonic() + WAITING_EVERY
     while not monitor.ready.wait(0.2):
         if sup.stopping:
             return 0
@@ -133,11 +133,7 @@ def _wait_ready(sup: Supervisor, monitor) -> int | None:
         if dead is not None:
             sup.say(f'{dead.name} exited with status {dead.proc.returncode} while starting: stopping the stack')
             return 1
-        now = time.monotonic()
-        if now - t0 > READY_TIMEOUT:
-            sup.say(f'{monitor.text()} after {READY_TIMEOUT:g} s: stopping the stack')
-            return 1
-        if now >= next_note:
+        if time.monotonic() >= next_note:
             sup.say(monitor.text())
-            next_note = now + WAITING_EVERY
+            next_note = time.monotonic() + WAITING_EVERY
     return None

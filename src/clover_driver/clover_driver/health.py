@@ -24,7 +24,7 @@ def fault_names(bits: int) -> str:
     return ','.join(names) or 'none'
 
 
-def link_health(link: RobotLink, imu_rate_hz: float) -> Health:
+def link_health(link: RobotLink, imu_rate_hz: float) -> Health:   # or a LinkProcess (same attributes)
     """Summarise link, clock and robot state; imu_rate_hz is measured by the caller."""
     s, d = link.stats, link.deframer.stats
     status, robot, est = link.last_status, link.robot, link.clock.estimate
@@ -47,6 +47,9 @@ def link_health(link: RobotLink, imu_rate_hz: float) -> Health:
         ('reboots', str(s.reboots)),
         ('retransmissions', str(s.retransmissions)),
         ('command_timeouts', str(s.command_timeouts)),
+        ('heartbeat_gap_max_ms', f'{s.heartbeat_gap_max * 1e3:.1f}'),
+        ('late_heartbeats', str(s.late_heartbeats)),
+        ('link_scheduling', getattr(link, 'priority', '') or 'in-process'),
         ('accel_saturated', str(s.accel_saturated)),
         ('clock_offset_s', f'{est.offset_ns / 1e9:.6f}' if est else 'unknown'),
         ('clock_drift_ppm', f'{est.drift * 1e6:.2f}' if est else 'unknown'),

@@ -1,4 +1,5 @@
-"""ROS node `clover_driver`: wires RobotLink to REP 145 topics, std_srvs services, /diagnostics.
+"""ROS node `clover_driver`: wires the robot link (LinkProcess: RobotLink in its own process) to
+REP 145 topics, std_srvs services, /diagnostics.
 
 Run: `clover_driver_node --ros-args -p port:=/dev/rfcomm0` (or --params-file). Invalid
 parameters: one-line reason, exit status 2.
@@ -32,7 +33,8 @@ from clover_msgs_py.protocol import (ArmCmd, DisarmCmd, EstopCmd, Event, ImuAux,
 from .config import DriverConfig
 from .errors import CommandTimeout, DriverConfigError, LinkDown
 from .health import fault_names, link_health
-from .robot_link import LinkState, RobotLink
+from .link_process import LinkProcess
+from .robot_link import LinkState
 
 RUNTIME_PARAMETERS = ('wind_speed', 'wind_max_duration')   # the rest is read at start
 STREAMING_WINDOW = 0.5      # s: 'streaming' while an IMU sample was published this recently
@@ -48,7 +50,7 @@ RESULT_TEXT = {
 
 
 class DriverNode(Node):
-    """The driver: one RobotLink, its publishers, services and diagnostics."""
+    """The driver: one robot link, its publishers, services and diagnostics."""
 
     def __init__(self) -> None:
         super().__init__(names.DRIVER_NODE, namespace=names.NAMESPACE)
@@ -78,7 +80,7 @@ class DriverNode(Node):
         self._wind_lock = threading.Lock()
         self._rate_prev = (time.monotonic(), 0)
         self._last_imu = -1e9          # monotonic time of the last IMU sample published
-        self.link = RobotLink(self.config, self)
+        self.link = LinkProcess(self.config, self)
         self.create_timer(1.0 / self.config.diagnostics_rate, self._publish_diagnostics)
         self.readiness = ReadinessReporter(self, self._readiness)
         self.link.start()

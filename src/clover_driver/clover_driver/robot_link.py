@@ -8,6 +8,7 @@ through a queue to a dispatch thread that calls the `LinkListener`. Other thread
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 import queue
 import select
@@ -46,10 +47,14 @@ class LinkListener(Protocol):
 class RobotLink:
     """The connection to one robot on one pyserial URL; start() once, stop() at the end."""
 
-    def __init__(self, config: DriverConfig, listener: LinkListener,
+    def __init__(self, config: DriverConfig, listener: LinkListener | None,
                  clock_ns: Callable[[], int] = time.time_ns,
-                 opener: Callable[..., serial.SerialBase] = serial.serial_for_url) -> None:
+                 opener: Callable[..., serial.SerialBase] = serial.serial_for_url,
+                 sink: Callable[[list], None] | None = None) -> None:
+        """`sink`, instead of a listener: called on the I/O thread with each batch of session
+        events (no dispatch thread); link_process.py sends them to the node's process."""
         self.config = config
+        self._sink = sink
         self.session = LinkSession(config)
         self._listener = listener
         self._clock_ns = clock_ns
@@ -76,8 +81,10 @@ class RobotLink:
 
     def start(self) -> None:
         """Start the I/O and dispatch threads; the link connects (and reconnects) on its own."""
-        self._dispatch = threading.Thread(target=self._dispatch_loop, name='clover-link-dispatch', daemon=True)
-        self._dispatch.start()
+        if self._sink is None:
+            self._dispatch = threading.Thread(target=self._dispatch_loop, name='clover-link-dispatch',
+                                              daemon=True)
+            self._dispatch.start()
         self._io = threading.Thread(target=self._run, name='clover-link-io', daemon=True)
         self._io.start()
 
@@ -102,6 +109,14 @@ class RobotLink:
         if self._dispatch is not None:
             self._dispatch.join(timeout=2.0)
 
+    def snapshot(self) -> dict:
+        """What the node reads for /diagnostics, as plain picklable data."""
+        with self._lock:
+            s = self.session
+            return {'state': s.state, 'stats': dataclasses.replace(s.stats),
+                    'deframer': dataclasses.replace(s.deframer.stats), 'estimate': s.clock.estimate,
+                    'robot': s.robot, 'last_status': s.last_status}
+
     def command(self, build: Callable[[int], Message], timeout: float | None = None) -> Result:
         """Send the command `build(cmd_id)` until acked; return its Result.
 
@@ -123,6 +138,20 @@ class RobotLink:
         if pending.result is None:
             raise CommandTimeout(f'{type(pending.msg).__name__}: no ACK in time')
         return pending.result
+
+    def submit(self, build: Callable[[int], Message], timeout: float, token: object) -> None:
+        """Send a command without waiting; its CommandDone (with `token`) reaches the sink."""
+        with self._lock:
+            self.session.submit(build, timeout, time.monotonic(), token=token)
+            self._flush_locked()
+            events = self.session.take_events()
+        self._deliver(events)
+
+    def send_ping(self) -> None:
+        """Send a HELLO now; the reply comes as a HelloOut event."""
+        with self._lock:
+            self.session.ping()
+            self._flush_locked()
 
     def ping(self, timeout: float = 1.0) -> tuple[HelloReply, float]:
         """HELLO round trip on the live link: (robot's reply, round-trip time in s)."""
@@ -237,7 +266,15 @@ class RobotLink:
                 pass
 
     def _deliver(self, events: list) -> None:
-        """Wake command / ping waiters here; everything else goes to the dispatch thread."""
+        """Wake command / ping waiters here; everything else goes to the dispatch thread (or the
+        sink, which gets every event)."""
+        if self._sink is not None:
+            for ev in events:
+                if isinstance(ev, CommandDone) and isinstance(ev.pending.token, threading.Event):
+                    ev.pending.token.set()
+            if events:
+                self._sink(events)
+            return
         for ev in events:
             if isinstance(ev, CommandDone):
                 if isinstance(ev.pending.token, threading.Event):

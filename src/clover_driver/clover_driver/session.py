@@ -54,6 +54,8 @@ class LinkStats:
     retransmissions: int = 0
     command_timeouts: int = 0
     handler_errors: int = 0      # exceptions raised while handling a frame (logged)
+    heartbeat_gap_max: float = 0.0   # s, longest interval between two HEARTBEATs sent (one connection)
+    late_heartbeats: int = 0     # intervals > 1.5 / heartbeat_rate
     last_loss_reason: str = ''
 
 
@@ -143,6 +145,7 @@ class LinkSession:
         self._next_hello = 0.0
         self._hellos_sent = 0
         self._next_heartbeat = 0.0
+        self._last_heartbeat: float | None = None
         self._backoff = config.reconnect_min
         self._lost_since_up = False
         self._ups = 0
@@ -242,6 +245,12 @@ class LinkSession:
             return
         if now >= self._next_heartbeat:
             self._send(Heartbeat(wall_ns))
+            if self._last_heartbeat is not None:
+                gap = now - self._last_heartbeat
+                self.stats.heartbeat_gap_max = max(self.stats.heartbeat_gap_max, gap)
+                if gap > 1.5 / cfg.heartbeat_rate:
+                    self.stats.late_heartbeats += 1
+            self._last_heartbeat = now
             # on the 1/rate grid, unless late by more than a period (then from now)
             nxt = self._next_heartbeat + 1.0 / cfg.heartbeat_rate
             self._next_heartbeat = nxt if nxt > now else now + 1.0 / cfg.heartbeat_rate
@@ -367,6 +376,7 @@ class LinkSession:
         self._lost_since_up = False
         self._ups += 1
         self._next_heartbeat = now
+        self._last_heartbeat = None
         self._set_state(LinkState.UP, f'robot firmware {reply.fw_major}.{reply.fw_minor}.{reply.fw_patch}, '
                                       f'boot id {reply.boot_id:08x}')
         self.submit(lambda cid: StreamConfig(cid, self.config.imu_rate, int(StreamField.ALL)),

@@ -18,12 +18,14 @@ from typing import Callable
 import numpy as np
 
 from clover_msgs_py.protocol import ImuSample, encode
+from clover_msgs_py.sched import raise_priority
 
 from .faults import Delivery, FaultConfig, Injector
 from .firmware import Firmware, FirmwareConfig, framing_of
 from .jump_profile import JumpProfile
 from .truth import JumpTruth, write_json
 
+LATE_HEARTBEAT = 0.5  # log HEARTBEAT intervals above this fraction of the watchdog period
 MAX_SLEEP = 0.02      # s of wall time between polls at most (the link's fd and stdin wake the loop)
 
 
@@ -37,6 +39,7 @@ class ServerConfig:
     exit_on_stdin_eof: bool = False
     tx_log: bool = False                # keep every IMU frame sent: truth 'tx_imu' [t_us, ax..gz]
     truth_every: float = 1.0            # s of wall time between truth file refreshes
+    realtime: bool = True               # ask for SCHED_FIFO for the serving thread
 
 
 class SimServer:
@@ -73,6 +76,7 @@ class SimServer:
         self._imu_late: list[float] = []       # wall lateness of each IMU frame's write (s)
         self._imu_wall: list[float] = []       # wall time of each IMU frame's write
         self._n_truth = 0
+        self._n_gaps = 0
         self.t = 0.0
         self.tx_imu: list[list[int]] = []
         self.epoch_time_ns = time.time_ns()    # system clock (ROS time) at simulation time 0
@@ -109,6 +113,15 @@ class SimServer:
             out.update(p50_ms=float(np.percentile(gaps, 50)), p99_ms=float(np.percentile(gaps, 99)),
                        max_ms=float(gaps.max()))
         return out
+
+    def _log_late_heartbeats(self, t: float) -> None:
+        """Say each HEARTBEAT interval above LATE_HEARTBEAT x the watchdog as it arrives."""
+        gaps = self.fw.heartbeat_gaps
+        for gap in gaps[self._n_gaps:]:
+            if gap * 1e3 > LATE_HEARTBEAT * self.fw.watchdog_ms:
+                self.log(f'sim: heartbeat interval {gap * 1e3:.0f} ms at t={t:.3f} s '
+                         f'(watchdog {self.fw.watchdog_ms:g} ms)')
+        self._n_gaps = len(gaps)
 
     def injected(self) -> dict:
         """Everything the fault injection did, per direction, plus link drops and reboots."""
@@ -191,6 +204,9 @@ class SimServer:
 
     def run(self, duration: float | None = None) -> None:
         """Serve until stop() / 'quit' / `duration` s of simulation time."""
+        if self.config.realtime:
+            # a robot's MCU is never late; a loaded PC makes this thread late (clover_msgs_py.sched)
+            self.log(f'sim: serving thread scheduling: {raise_priority()}')
         speed = self.config.speed
         self._imu_pending: list[float] = []
         self._stdin_open = self.config.stdin_commands
@@ -214,6 +230,7 @@ class SimServer:
                 arrived = self.rx_delivery.pop(t)
                 if arrived:
                     out += self.fw.feed(arrived, t)
+                    self._log_late_heartbeats(t)
                 out += self.fw.step(t)
                 self._emit(out, t)
                 self.fw.tx_overflows = self.transport.tx_overflows

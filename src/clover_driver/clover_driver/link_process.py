@@ -1,0 +1,307 @@
+"""The robot link in its own process, so that its timing duties never wait for the node's GIL.
+
+Measured (issue 12): with the link's I/O thread inside the node process, two CPU hogs made the
+driver send heartbeats up to 575 ms apart (the robot's watchdog trips at 300 ms). The I/O
+thread itself needs little CPU, but it shares the interpreter lock with the threads that build
+and publish ROS messages; when the OS preempts one of those while it holds the lock, the I/O
+thread cannot run until it is scheduled again. In a process of its own (no rclpy, one busy
+thread) the I/O thread only waits for the OS; the process asks for SCHED_FIFO (clover_msgs_py.sched)
+so that even a machine loaded by other programs wakes it on time.
+
+`LinkProcess` has RobotLink's interface (start, stop, command, ping, state, stats, deframer,
+clock, robot, last_status) for the node. The child runs a RobotLink whose events go, in batches
+from its I/O thread, through a pipe to a receiver thread here, which calls the listener.
+"""
+from __future__ import annotations
+
+import ctypes
+import dataclasses
+import itertools
+import logging
+import queue
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from multiprocessing.connection import Connection
+from types import SimpleNamespace
+from typing import Callable
+
+from clover_msgs_py.protocol import DeframerStats, HelloReply, Message, Result
+from clover_msgs_py.sched import raise_priority
+
+from .config import DriverConfig
+from .errors import CommandTimeout, LinkDown
+from .robot_link import LinkListener, RobotLink
+from .session import (AuxOut, CommandDone, EventOut, HelloOut, ImuOut, LinkOut, LinkState, LinkStats,
+                      StatusOut)
+
+SNAPSHOT_EVERY = 0.25        # s between diagnostics snapshots from the child
+PR_SET_PDEATHSIG = 1
+
+
+# ---- the child --------------------------------------------------------------------------
+
+def _child_main(fd: int) -> None:
+    """Entry point of the link process: a RobotLink, requests from the pipe, events to it."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)      # the node stops us (or its death: EOF / PDEATHSIG)
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    except (OSError, AttributeError):
+        pass
+    conn = Connection(fd)
+    config = conn.recv()
+    priority = raise_priority()        # before the threads start: they inherit it
+    send_lock = threading.Lock()
+    last_snap = [0.0]
+    outbox: queue.SimpleQueue = queue.SimpleQueue()
+
+    def send(item) -> None:
+        with send_lock:
+            try:
+                conn.send(item)
+            except (OSError, EOFError, BrokenPipeError):
+                pass
+
+    def sender() -> None:
+        # the pipe blocks when the node lags (a loaded machine): only this thread waits then,
+        # never the I/O thread, which just queues
+        while True:
+            item = outbox.get()
+            if item is None:
+                return
+            batch = item
+            while True:                # coalesce what piled up into one send
+                try:
+                    more = outbox.get_nowait()
+                except queue.Empty:
+                    break
+                if more is None:
+                    send(batch)
+                    return
+                batch = batch + more
+            send(batch)
+
+    def sink(events: list) -> None:
+        out = []
+        for ev in events:
+            if isinstance(ev, CommandDone):
+                token = ev.pending.token
+                if isinstance(token, int):
+                    err = ev.pending.error
+                    out.append(('done', token, ev.pending.result,
+                                None if err is None else (type(err).__name__, str(err))))
+            else:
+                out.append(ev)
+        now = time.monotonic()
+        if any(isinstance(ev, LinkOut) for ev in out) or now - last_snap[0] > SNAPSHOT_EVERY:
+            last_snap[0] = now
+            out.append(('snap', {**link.snapshot(), 'priority': priority}))
+        if out:
+            outbox.put(out)
+
+    sending = threading.Thread(target=sender, name='clover-link-sender', daemon=True)
+    sending.start()
+    link = RobotLink(config, None, sink=sink)
+    link.start()
+    stop_reel = True
+    try:
+        while True:
+            try:
+                req = conn.recv()
+            except (EOFError, OSError):
+                stop_reel = True
+                break
+            kind = req[0]
+            if kind == 'cmd':
+                _, token, template, timeout = req
+                link.submit(lambda cid, t=template: dataclasses.replace(t, cmd_id=cid), timeout, token)
+            elif kind == 'ping':
+                link.send_ping()
+            elif kind == 'stop':
+                stop_reel = req[1]
+                break
+    finally:
+        link.stop(stop_reel=stop_reel)
+        outbox.put([('snap', {**link.snapshot(), 'priority': priority}), ('stopped',)])
+        outbox.put(None)
+        sending.join(timeout=5.0)
+        try:
+            conn.close()
+        except OSError:
+            pass
+
+
+# ---- the node's side --------------------------------------------------------------------
+
+class LinkProcess:
+    """RobotLink's interface, the link itself in a child process (see the module docstring)."""
+
+    def __init__(self, config: DriverConfig, listener: LinkListener) -> None:
+        self.config = config
+        self._listener = listener
+        self._proc: subprocess.Popen | None = None
+        self._conn: Connection | None = None
+        self._send_lock = threading.Lock()
+        self._tokens = itertools.count(1)
+        self._waiting: dict[int, list] = {}           # token -> [Event, result, error]
+        self._hello_waiters: list[tuple[threading.Event, list]] = []
+        self._lock = threading.Lock()
+        self._receiver: threading.Thread | None = None
+        self._stopped = threading.Event()
+        self.state = LinkState.DISCONNECTED
+        self.stats = LinkStats()
+        self.deframer = SimpleNamespace(stats=DeframerStats())
+        self.clock = SimpleNamespace(estimate=None)
+        self.robot: HelloReply | None = None
+        self.last_status = None
+        self.priority = ''            # the link process's scheduling (SCHED_FIFO when granted)
+
+    # ---- lifecycle ----------------------------------------------------------------------
+
+    def start(self) -> None:
+        mine, theirs = socket.socketpair()
+        # a plain interpreter (not multiprocessing's spawn, which would re-import the node and rclpy)
+        self._proc = subprocess.Popen([sys.executable, '-m', 'clover_driver.link_process', str(theirs.fileno())],
+                                      pass_fds=[theirs.fileno()], stdin=subprocess.DEVNULL)
+        theirs.close()
+        self._conn = Connection(mine.detach())
+        self._send(self.config)
+        self._receiver = threading.Thread(target=self._receive, name='clover-link-receiver', daemon=True)
+        self._receiver.start()
+
+    def stop(self, stop_reel: bool = True) -> None:
+        """The child stops the reel (when up), closes the port and exits; our listener is not
+        called any more when this returns."""
+        self._send(('stop', stop_reel))
+        self._stopped.wait(5.0)
+        if self._receiver is not None:
+            self._receiver.join(timeout=2.0)
+        if self._proc is not None:
+            try:
+                self._proc.wait(timeout=3.0)
+            except subprocess.TimeoutExpired:
+                self._proc.kill()
+                self._proc.wait()
+        if self._conn is not None:
+            self._conn.close()
+        self._fail_all(LinkDown('driver stopped'))
+
+    # ---- requests -----------------------------------------------------------------------
+
+    def command(self, build: Callable[[int], Message], timeout: float | None = None) -> Result:
+        """As RobotLink.command: `build(cmd_id)` sent until acked; LinkDown / CommandTimeout."""
+        if self.state is not LinkState.UP:
+            raise LinkDown(f'link is {self.state.value}')
+        timeout = timeout if timeout is not None else self.config.command_timeout
+        template = build(0)
+        token = next(self._tokens)
+        slot = [threading.Event(), None, None]
+        with self._lock:
+            self._waiting[token] = slot
+        self._send(('cmd', token, template, timeout))
+        slot[0].wait(timeout + 1.0)
+        with self._lock:
+            self._waiting.pop(token, None)
+        if slot[2] is not None:
+            raise slot[2]
+        if slot[1] is None:
+            raise CommandTimeout(f'{type(template).__name__}: no ACK in time')
+        return slot[1]
+
+    def ping(self, timeout: float = 1.0) -> tuple[HelloReply, float]:
+        if self.state not in (LinkState.UP, LinkState.VERSION_MISMATCH):
+            raise LinkDown(f'link is {self.state.value}')
+        waiter = (threading.Event(), [None])
+        with self._lock:
+            self._hello_waiters.append(waiter)
+        t0 = time.monotonic()
+        self._send(('ping',))
+        if not waiter[0].wait(timeout) or waiter[1][0] is None:
+            raise CommandTimeout('no HELLO_REPLY in time')
+        return waiter[1][0], time.monotonic() - t0
+
+    def _send(self, item) -> None:
+        with self._send_lock:
+            try:
+                self._conn.send(item)  # type: ignore[union-attr]
+            except (OSError, EOFError, BrokenPipeError):
+                pass
+
+    # ---- events from the child ----------------------------------------------------------
+
+    def _receive(self) -> None:
+        listener = self._listener
+        while True:
+            try:
+                batch = self._conn.recv()
+            except (EOFError, OSError):
+                break
+            for ev in batch:
+                if isinstance(ev, tuple):
+                    if ev[0] == 'stopped':
+                        self._stopped.set()
+                        return
+                    self._control(ev)
+                    continue
+                try:
+                    if isinstance(ev, ImuOut):
+                        listener.on_imu(ev.sample, ev.stamp_ns)
+                    elif isinstance(ev, AuxOut):
+                        listener.on_aux(ev.aux, ev.stamp_ns)
+                    elif isinstance(ev, StatusOut):
+                        self.last_status = ev.status
+                        listener.on_status(ev.status)
+                    elif isinstance(ev, EventOut):
+                        listener.on_event(ev.event, ev.stamp_ns)
+                    elif isinstance(ev, LinkOut):
+                        self.state = ev.state
+                        listener.on_link(ev.state, ev.reason)
+                    elif isinstance(ev, HelloOut):
+                        self.robot = ev.reply
+                        with self._lock:
+                            waiters, self._hello_waiters = self._hello_waiters, []
+                        for event, box in waiters:
+                            box[0] = ev.reply
+                            event.set()
+                except Exception:   # noqa: BLE001 - a listener bug must not kill the receiver
+                    self.stats.handler_errors += 1
+                    logging.getLogger(__name__).exception('error while handling %s', type(ev).__name__)
+        self._stopped.set()
+
+    def _control(self, ev: tuple) -> None:
+        if ev[0] == 'snap':
+            snap = ev[1]
+            errors = self.stats.handler_errors
+            self.stats = snap['stats']
+            self.stats.handler_errors += errors
+            self.deframer = SimpleNamespace(stats=snap['deframer'])
+            self.clock = SimpleNamespace(estimate=snap['estimate'])
+            self.robot = snap['robot']
+            self.priority = snap.get('priority', '')
+            self.last_status = snap['last_status'] or self.last_status
+        elif ev[0] == 'done':
+            _, token, result, error = ev
+            with self._lock:
+                slot = self._waiting.get(token)
+            if slot is not None:
+                slot[1] = result
+                if error is not None:
+                    name, text = error
+                    slot[2] = CommandTimeout(text) if name == 'CommandTimeout' else LinkDown(text)
+                slot[0].set()
+
+    def _fail_all(self, error: Exception) -> None:
+        with self._lock:
+            slots = list(self._waiting.values())
+        for slot in slots:
+            if not slot[0].is_set():
+                slot[2] = error
+                slot[0].set()
+
+
+if __name__ == '__main__':
+    _child_main(int(sys.argv[1]))

@@ -1,0 +1,29 @@
+"""Scheduling for the link's timing duties: a real-time priority when the OS grants it.
+
+The driver's link process and the virtual robot's serving thread sleep almost all the time and
+must wake on time (heartbeat every 100 ms against a 300 ms watchdog). Under CFS, a machine loaded
+by other programs delays even a sleeping thread's wake-up by 100-250 ms (measured on this 2-core
+machine at load ~9, docs/reliability.md). SCHED_FIFO makes the wake-up immediate; the threads
+block in select() between duties, so they cannot take a core for themselves (and the kernel's
+RT throttling would stop them at 95 % anyway). Without the privilege (CAP_SYS_NICE / an
+rtprio limit) the thread stays at normal priority and this says so.
+"""
+from __future__ import annotations
+
+import os
+
+RT_PRIORITY = 10          # low among real-time priorities: above every normal task, below the kernel's
+
+
+def raise_priority(priority: int = RT_PRIORITY) -> str:
+    """Make the calling thread (and threads it starts later) SCHED_FIFO `priority`; what was granted."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        return f'SCHED_FIFO {priority}'
+    except (AttributeError, OSError) as exc:
+        reason = getattr(exc, 'strerror', None) or type(exc).__name__
+        try:
+            os.setpriority(os.PRIO_PROCESS, 0, -10)      # at least a better nice value
+            return f'nice -10 (no SCHED_FIFO: {reason})'
+        except (AttributeError, OSError):
+            return f'normal (no SCHED_FIFO: {reason})'
