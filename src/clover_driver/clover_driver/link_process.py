@@ -54,7 +54,9 @@ def _child_main(fd: int) -> None:
         pass
     conn = Connection(fd)
     config = conn.recv()
+    _warm_up(config)
     priority = raise_priority()        # before the threads start: they inherit it
+    priority += lock_memory()
     send_lock = threading.Lock()
     last_snap = [0.0]
     outbox: queue.SimpleQueue = queue.SimpleQueue()
@@ -133,6 +135,40 @@ def _child_main(fd: int) -> None:
             conn.close()
         except OSError:
             pass
+
+
+def _warm_up(config: DriverConfig) -> None:
+    """Run every code path of the I/O thread once before it has timing duties: the first call of
+    each loads code (numpy's LAPACK for the clock fit, pickling, the codec) and, while the other
+    nodes start, such page faults took 100-250 ms (measured: late heartbeats only at start-up)."""
+    import pickle
+
+    from clover_msgs_py.protocol import Deframer, Heartbeat, ImuSample, MESSAGE_TYPES, TimeEcho, encode
+
+    from .clock import ClockSync
+    d = Deframer()
+    for cls in MESSAGE_TYPES.values():
+        d.feed(encode(cls(*([0] * len(cls.FIELDS)))))
+    clock = ClockSync()
+    for k in range(40):
+        t_ns = 10**18 + k * 10**8
+        clock.add_exchange(t_ns, k * 100_000, k * 100_000 + 50, t_ns + 2_000_000)
+        clock.add_arrival(k * 100_000, t_ns + 1_000_000)
+    clock.to_pc_ns(4_000_000)
+    sample = ImuSample(*([1] * len(ImuSample.FIELDS)))
+    pickle.loads(pickle.dumps([ImuOut(sample, 1), LinkOut(LinkState.UP, 'x'), Heartbeat(1), TimeEcho(1, 2, 3),
+                               LinkStats()]))
+    del config
+
+
+def lock_memory() -> str:
+    """mlockall(current | future): no page fault can stall the I/O thread later (best effort)."""
+    try:
+        if ctypes.CDLL(None, use_errno=True).mlockall(ctypes.c_int(1 | 2)) == 0:
+            return ', memory locked'
+    except (OSError, AttributeError):
+        pass
+    return ''
 
 
 # ---- the node's side --------------------------------------------------------------------

@@ -80,6 +80,7 @@ class DriverNode(Node):
         self._wind_lock = threading.Lock()
         self._rate_prev = (time.monotonic(), 0)
         self._last_imu = -1e9          # monotonic time of the last IMU sample published
+        self._late_seen = 0
         self.link = LinkProcess(self.config, self)
         self.create_timer(1.0 / self.config.diagnostics_rate, self._publish_diagnostics)
         self.readiness = ReadinessReporter(self, self._readiness)
@@ -219,6 +220,12 @@ class DriverNode(Node):
         n = self.link.stats.imu_frames
         rate = (n - n_prev) / (now - t_prev) if now > t_prev else 0.0
         self._rate_prev = (now, n)
+        late = self.link.stats.late_heartbeats
+        if late > self._late_seen:
+            self.get_logger().warning(f'{late - self._late_seen} heartbeat(s) sent late; longest interval '
+                                      f'{self.link.stats.heartbeat_gap_max * 1e3:.0f} ms '
+                                      f'(link {self.link.priority or "in-process"})')
+        self._late_seen = late
         health = link_health(self.link, rate)
         status = DiagnosticStatus(level=bytes([health.level]), name=f'{self.get_namespace().strip("/")}/driver',
                                   message=health.message, hardware_id=self.config.port,

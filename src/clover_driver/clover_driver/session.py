@@ -54,7 +54,7 @@ class LinkStats:
     retransmissions: int = 0
     command_timeouts: int = 0
     handler_errors: int = 0      # exceptions raised while handling a frame (logged)
-    heartbeat_gap_max: float = 0.0   # s, longest interval between two HEARTBEATs sent (one connection)
+    heartbeat_gap_max: float = 0.0   # s, longest interval between two HEARTBEATs sent on one connection
     late_heartbeats: int = 0     # intervals > 1.5 / heartbeat_rate
     last_loss_reason: str = ''
 

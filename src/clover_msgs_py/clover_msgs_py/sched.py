@@ -15,15 +15,19 @@ import os
 RT_PRIORITY = 10          # low among real-time priorities: above every normal task, below the kernel's
 
 
-def raise_priority(priority: int = RT_PRIORITY) -> str:
-    """Make the calling thread (and threads it starts later) SCHED_FIFO `priority`; what was granted."""
+def raise_priority(priority: int = RT_PRIORITY, round_robin: bool = False) -> str:
+    """Make the calling thread (and threads it starts later) SCHED_FIFO (or SCHED_RR, for a
+    process whose threads share the interpreter lock and must take turns) `priority`; what was
+    granted, as text."""
+    name = 'SCHED_RR' if round_robin else 'SCHED_FIFO'
     try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-        return f'SCHED_FIFO {priority}'
+        # threads started later inherit it (wanted), and so would child processes: callers start none
+        os.sched_setscheduler(0, os.SCHED_RR if round_robin else os.SCHED_FIFO, os.sched_param(priority))
+        return f'{name} {priority}'
     except (AttributeError, OSError) as exc:
         reason = getattr(exc, 'strerror', None) or type(exc).__name__
         try:
             os.setpriority(os.PRIO_PROCESS, 0, -10)      # at least a better nice value
-            return f'nice -10 (no SCHED_FIFO: {reason})'
+            return f'nice -10 (no {name}: {reason})'
         except (AttributeError, OSError):
-            return f'normal (no SCHED_FIFO: {reason})'
+            return f'normal (no {name}: {reason})'

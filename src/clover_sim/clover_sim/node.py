@@ -18,6 +18,7 @@ from clover_msgs_py.contract.convert import report_status
 from clover_msgs_py.contract.readiness import ReadinessReporter
 from clover_msgs_py.contract.stopping import spin_until, stop_on_signals
 from clover_msgs_py.errors import CloverError
+from clover_msgs_py.sched import raise_priority
 
 from . import sim_cli
 from .truth import EXTRA_KEYS, JumpTruth
@@ -97,10 +98,14 @@ class SimNode(Node):
 def main(argv=None) -> int:
     """Console script `clover_sim_node` (honours --ros-args); SIGINT/SIGTERM: clean stop, exit 0."""
     stop = stop_on_signals()
+    # the whole process, before ROS starts its threads: the serving thread shares the interpreter
+    # lock with them, and must not wait for one that the OS preempted (clover_msgs_py.sched)
+    scheduling = raise_priority(round_robin=True)
     rclpy.init(args=sys.argv if argv is None else argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
         node = SimNode()
+        node.get_logger().info(f'scheduling: {scheduling}')
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         spin_until(executor, stop, node.context)
