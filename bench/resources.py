@@ -3,8 +3,9 @@
 Starts the whole stack the way the lab does (`clover up --sim --record DIR`: virtual robot on a
 pty, driver, analysis node, recorder, each its own process under the supervisor), lets it settle,
 then over WINDOW s (default 30) reads for every process
-  - CPU share: delta of utime + stime (/proc/<pid>/stat) over the window / wall time, in % of one
-    core (the machine has 2; 100 % = one core busy);
+  - CPU share: delta of utime + stime (/proc/<pid>/stat, the node and its own children: the
+    driver's link process) over the window / wall time, in % of one core (the machine has 2;
+    100 % = one core busy);
   - peak RSS: VmHWM from /proc/<pid>/status at the end (the high-water mark since the process
     started, so it includes start-up imports), and VmRSS at the end.
 One `clover jump` runs inside the window so the analysis node and recorder see a jump, not only a
@@ -36,10 +37,18 @@ ROLES = (('sim', 'clover_sim.node'), ('driver', 'clover_driver.node'),
          ('analysis', 'clover_analysis.node'), ('recorder', ' record '))
 
 
-def cpu_seconds(pid: int) -> float:
+def cpu_seconds(pid: int, tree: bool = True) -> float:
+    """utime + stime of `pid` and (tree) of its living descendants: the driver's link process."""
     with open(f'/proc/{pid}/stat') as f:
         fields = f.read().rsplit(')', 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / CLK_TCK       # utime, stime (fields 14, 15)
+    own = (int(fields[11]) + int(fields[12])) / CLK_TCK       # utime, stime (fields 14, 15)
+    if tree:
+        for child in children(pid):
+            try:
+                own += cpu_seconds(child)
+            except OSError:
+                pass
+    return own
 
 
 def status_kb(pid: int, key: str) -> int:
@@ -104,13 +113,13 @@ def measure() -> dict:
             raise RuntimeError(f'children not found: {missing}')
         pids['supervisor (clover up)'] = up.pid
         time.sleep(5.0)                          # handshake, discovery, stream at 150 Hz
-        c0 = {r: cpu_seconds(p) for r, p in pids.items()}
+        c0 = {r: cpu_seconds(p, r != 'supervisor (clover up)') for r, p in pids.items()}
         m0, w0 = machine_busy(), time.monotonic()
         time.sleep(min(5.0, window / 4))
         jump = subprocess.run([py, '-m', 'clover_bringup.cli', 'jump', '--json', '--timeout', '30'],
                               capture_output=True, text=True, timeout=60)
         time.sleep(max(0.0, w0 + window - time.monotonic()))
-        c1 = {r: cpu_seconds(p) for r, p in pids.items()}
+        c1 = {r: cpu_seconds(p, r != 'supervisor (clover up)') for r, p in pids.items()}
         m1, w1 = machine_busy(), time.monotonic()
         hwm = {r: status_kb(p, 'VmHWM') for r, p in pids.items()}
         rss = {r: status_kb(p, 'VmRSS') for r, p in pids.items()}

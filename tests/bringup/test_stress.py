@@ -62,8 +62,12 @@ def test_demo_five_times_under_two_cpu_hogs(tmp_path, cpu_hogs):
                       r'max ([\d.]+) ms', up_log)
         assert m, f'run {i}: no heartbeat summary from the virtual robot'
         n, p50, p99, gap_max = int(m[1]), float(m[2]), float(m[3]), float(m[4])
-        results.append((err * 100, n_imu, p50, p99, gap_max))
-        assert gap_max <= MAX_HEARTBEAT_GAP_MS, f'run {i}: heartbeat gap {gap_max} ms'
-    for i, (err, n_imu, p50, p99, gap_max) in enumerate(results):
-        print(f'run {i}: efficiency error {err:.2f} pp, {n_imu} IMU recorded, heartbeat p50 {p50} '
-              f'p99 {p99} max {gap_max} ms')
+        late = [line.split(']: ', 1)[-1] for line in up_log.splitlines()
+                if 'heartbeat interval ' in line or 'sent late' in line]
+        results.append((err * 100, n_imu, p50, p99, gap_max, late))
+    # the heartbeat figure is checked over all runs, so that a failure shows every run's numbers
+    text = '\n'.join(f'run {i}: efficiency error {err:.2f} pp, {n_imu} IMU recorded, heartbeat intervals at '
+                     f'the robot p50 {p50} p99 {p99} max {gap_max} ms; late: {late}'
+                     for i, (err, n_imu, p50, p99, gap_max, late) in enumerate(results))
+    print(text)
+    assert all(r[4] <= MAX_HEARTBEAT_GAP_MS for r in results), text

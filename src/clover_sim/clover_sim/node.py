@@ -98,14 +98,14 @@ class SimNode(Node):
 def main(argv=None) -> int:
     """Console script `clover_sim_node` (honours --ros-args); SIGINT/SIGTERM: clean stop, exit 0."""
     stop = stop_on_signals()
-    # the whole process, before ROS starts its threads: the serving thread shares the interpreter
-    # lock with them, and must not wait for one that the OS preempted (clover_msgs_py.sched)
-    scheduling = raise_priority(round_robin=True)
     rclpy.init(args=sys.argv if argv is None else argv, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
         node = SimNode()
-        node.get_logger().info(f'scheduling: {scheduling}')
+        # this (spinning) thread as well as the serving one: both take the interpreter lock, and
+        # the serving thread must not wait for it behind a preempted normal-priority holder. The
+        # DDS threads, already started, stay at normal priority (clover_msgs_py.sched)
+        node.get_logger().info(f'spinning thread scheduling: {raise_priority()}')
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         spin_until(executor, stop, node.context)
