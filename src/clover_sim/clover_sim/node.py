@@ -18,7 +18,6 @@ from clover_msgs_py.contract.convert import report_status
 from clover_msgs_py.contract.readiness import ReadinessReporter
 from clover_msgs_py.contract.stopping import spin_until, stop_on_signals
 from clover_msgs_py.errors import CloverError
-from clover_msgs_py.sched import raise_priority
 
 from . import sim_cli
 from .truth import EXTRA_KEYS, JumpTruth
@@ -102,10 +101,6 @@ def main(argv=None) -> int:
     node = None
     try:
         node = SimNode()
-        # this (spinning) thread as well as the serving one: both take the interpreter lock, and
-        # the serving thread must not wait for it behind a preempted normal-priority holder. The
-        # DDS threads, already started, stay at normal priority (clover_msgs_py.sched)
-        node.get_logger().info(f'spinning thread scheduling: {raise_priority()}')
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         spin_until(executor, stop, node.context)

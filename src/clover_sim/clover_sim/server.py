@@ -39,7 +39,7 @@ class ServerConfig:
     exit_on_stdin_eof: bool = False
     tx_log: bool = False                # keep every IMU frame sent: truth 'tx_imu' [t_us, ax..gz]
     truth_every: float = 1.0            # s of wall time between truth file refreshes
-    realtime: bool = True               # ask for SCHED_FIFO for the serving thread
+    realtime: bool = False              # ask for SCHED_FIFO for the serving thread (opt-in)
 
 
 class SimServer:
@@ -205,7 +205,8 @@ class SimServer:
     def run(self, duration: float | None = None) -> None:
         """Serve until stop() / 'quit' / `duration` s of simulation time."""
         if self.config.realtime:
-            # a robot's MCU is never late; a loaded PC makes this thread late (clover_msgs_py.sched)
+            # opt-in only: a serving thread that computes much (an emulated MCU) would take a whole
+            # core at real-time priority from everything else on the machine
             self.log(f'sim: serving thread scheduling: {raise_priority()}')
         speed = self.config.speed
         self._imu_pending: list[float] = []
