@@ -103,7 +103,8 @@ def test_wind_while_disconnected(tmp_path):
     domain = ros_domain()
     with up(domain, '--port', str(tmp_path / 'no-robot-here')) as stack:
         # no robot: the stack never says ready (issue 12), but the driver answers, refusing
-        wait_until(lambda: 'link disconnected' in stack.output(), 30, 'the driver up, link down')
+        wait_until(lambda: '[driver] ' in stack.output() and 'waiting for link up' in stack.output(), 30,
+                   'the driver up, link down')
         wait_until(lambda: 'link is disconnected' in clover(domain, 'wind').stderr, 20, 'wind refused: link down')
         r = clover(domain, 'arm')
         assert r.returncode == 1 and 'link is disconnected' in r.stderr
