@@ -1,0 +1,90 @@
+// bno055.cpp -- register-level BNO055 access (datasheet BST-BNO055-DS000, section 4).
+#include "bno055.h"
+#include <Arduino.h>
+#include <Wire.h>
+#include "board.h"
+
+namespace {
+const uint8_t REG_CHIP_ID = 0x00, REG_PAGE_ID = 0x07, REG_ACC_DATA = 0x08, REG_QUA_DATA = 0x20,
+              REG_TEMP = 0x34, REG_UNIT_SEL = 0x3B, REG_OPR_MODE = 0x3D, REG_PWR_MODE = 0x3E,
+              REG_ACC_CONFIG_P1 = 0x08;
+const uint8_t CHIP_ID = 0xA0, MODE_CONFIG = 0x00, MODE_NDOF = 0x0C;
+const uint8_t UNITS = 0x06;   // accel m/s^2, gyro rad/s, euler rad, temperature degC
+
+bool write_reg(uint8_t reg, uint8_t value) {
+  Wire.beginTransmission(BNO055_ADDR);
+  Wire.write(reg);
+  Wire.write(value);
+  return Wire.endTransmission() == 0;
+}
+
+bool read_regs(uint8_t reg, uint8_t *out, uint8_t n) {
+  Wire.beginTransmission(BNO055_ADDR);
+  Wire.write(reg);
+  if (Wire.endTransmission(false) != 0) return false;     // repeated start
+  if (Wire.requestFrom((uint8_t)BNO055_ADDR, n) != n) return false;
+  for (uint8_t i = 0; i < n; i++) out[i] = Wire.read();
+  return true;
+}
+
+int16_t le16(const uint8_t *p) { return (int16_t)(p[0] | ((uint16_t)p[1] << 8)); }
+
+uint8_t range_bits(uint8_t range_g) {
+  return range_g == 2 ? 0 : range_g == 4 ? 1 : range_g == 8 ? 2 : 3;
+}
+
+bool set_mode(uint8_t mode) {
+  if (!write_reg(REG_OPR_MODE, mode)) return false;
+  delay(mode == MODE_CONFIG ? 19 : 7);                  // datasheet table 3-6 switching times
+  return true;
+}
+
+bool write_range(uint8_t range_g) {
+  // ACC_Config: range bits 0-1, bandwidth 62.5 Hz (011) bits 2-4, normal mode bits 5-7
+  return write_reg(REG_PAGE_ID, 1) && write_reg(REG_ACC_CONFIG_P1, (3 << 2) | range_bits(range_g))
+         && write_reg(REG_PAGE_ID, 0);
+}
+}  // namespace
+
+namespace bno055 {
+
+bool begin(uint8_t range_g) {
+  uint8_t id = 0;
+  for (uint8_t tries = 0; tries < 100; tries++) {       // up to ~1 s: the sensor boots in 650 ms
+    if (read_regs(REG_CHIP_ID, &id, 1) && id == CHIP_ID) break;
+    delay(10);
+  }
+  if (id != CHIP_ID) return false;
+  return set_mode(MODE_CONFIG) && write_reg(REG_PWR_MODE, 0x00) && write_reg(REG_PAGE_ID, 0)
+         && write_reg(REG_UNIT_SEL, UNITS) && write_range(range_g) && set_mode(MODE_NDOF);
+}
+
+bool set_range(uint8_t range_g) {
+  return set_mode(MODE_CONFIG) && write_range(range_g) && set_mode(MODE_NDOF);
+}
+
+bool read_motion(ImuRaw &raw) {
+  uint8_t b[18];
+  if (!read_regs(REG_ACC_DATA, b, sizeof b)) return false;
+  raw.ax = le16(b + 0); raw.ay = le16(b + 2); raw.az = le16(b + 4);
+  raw.mx = le16(b + 6); raw.my = le16(b + 8); raw.mz = le16(b + 10);
+  raw.gx = le16(b + 12); raw.gy = le16(b + 14); raw.gz = le16(b + 16);
+  return true;
+}
+
+bool read_quat(int16_t q[4]) {
+  uint8_t b[8];
+  if (!read_regs(REG_QUA_DATA, b, sizeof b)) return false;
+  for (uint8_t i = 0; i < 4; i++) q[i] = le16(b + 2 * i);
+  return true;
+}
+
+bool read_aux(int8_t &temp_c, uint8_t &calib) {
+  uint8_t b[2];
+  if (!read_regs(REG_TEMP, b, sizeof b)) return false;
+  temp_c = (int8_t)b[0];
+  calib = b[1];
+  return true;
+}
+
+}  // namespace bno055

@@ -1,0 +1,531 @@
+// clover.cpp -- CLOVER robot firmware (ATmega328P, Arduino core): protocol v2 robot side.
+//
+// One cooperative main loop, no RTOS: UART bytes -> deframer -> command handler; the BNO055 is
+// sampled on a drift-free grid at the IMU rate (the jump detector needs it even when nothing
+// streams); events are sent 3 times (0, 20, 60 ms); the 300 ms watchdog and the e-stop are
+// latched here, on the robot, so a dead PC or link can never leave the reel running.
+// Reference behaviour: src/clover_sim/clover_sim/firmware.py (the virtual robot).
+#include <Arduino.h>
+#include <EEPROM.h>
+#include <Wire.h>
+#include <math.h>
+#include "board.h"
+#include "bno055.h"
+#include "protocol.h"
+
+namespace {
+
+// ---- constants -------------------------------------------------------------------------------
+const uint8_t DEDUP_SIZE = 16;
+const uint8_t EVENT_SLOTS = 8;
+const uint32_t EVENT_REPEAT_US[3] = {0, 20000UL, 60000UL};
+const uint32_t SLOW_PERIOD_US = 100000UL;    // IMU_AUX and STATUS at 10 Hz
+const uint32_t QUAT_PERIOD_US = 10000UL;     // fused orientation at up to 100 Hz
+const int16_t GYRO_CLIP = 31416;             // 2000 deg/s in rad/s * 900 LSB
+const int16_t TAKEOFF_AZ = 490;              // 0.5 g in 0.01 m/s^2: free fall begins
+const int16_t LANDING_AZ = 1961;             // 2 g: the landing impact
+const uint32_t MIN_FLIGHT_US = 100000UL;     // ignore take-off ringing before looking for impact
+const uint32_t TAKEOFF_TIMEOUT_US = 1000000UL, FLIGHT_TIMEOUT_US = 5000000UL;
+const uint32_t REDOCK_DEBOUNCE_US = 50000UL;
+const uint8_t LOOP_PIN_MASK = _BV(4);        // PB4 = D12: toggles once per main loop (bench, scope)
+
+// ---- state -----------------------------------------------------------------------------------
+Deframer rx;
+uint8_t tx_seq = 0;
+uint32_t tx_overflows = 0;
+uint32_t boot_id = 1;
+uint8_t state = S_BOOT, faults = 0;
+bool clearable = false, version_ok = true;
+uint16_t last_cmd_id = 0;
+
+float imu_rate = 150.0f, watchdog_ms = 300.0f, reel_max_speed = 1.0f;
+uint8_t accel_range = 4;
+uint8_t fields = 0;
+
+uint32_t imu_period_q8 = 0, next_imu_us = 0;  // period in 1/256 us; grid point
+uint8_t imu_frac = 0;
+uint32_t next_slow_us = 0, last_quat_us = 0, last_rx_us = 0;
+int16_t quat[4] = {16384, 0, 0, 0};
+ImuRaw imu = {};
+uint8_t imu_failures = 0;
+uint8_t battery_low_count = 0;
+uint16_t battery_mv = 0;
+
+bool reel_on = false;
+uint32_t wind_deadline_us = 0;
+
+bool docked = true;
+uint8_t jump_phase = 0;                       // 0 none, 1 released, 2 airborne
+uint32_t release_us = 0, takeoff_us = 0, latch_low_since = 0;
+volatile bool latch_edge = false;
+volatile uint32_t latch_edge_us = 0;
+
+struct PendingEvent { uint32_t created_us, t_us; int32_t value; uint16_t id; uint8_t kind, sent; };
+PendingEvent events[EVENT_SLOTS];
+uint16_t event_id = 0;
+
+struct DedupEntry { uint16_t cmd_id; uint8_t type, result, param; float value; };
+DedupEntry dedup[DEDUP_SIZE];
+uint8_t dedup_count = 0, dedup_head = 0;
+
+// ---- transmit --------------------------------------------------------------------------------
+
+// Frame and send; a periodic frame that does not fit the UART buffer is dropped and counted
+// (its sequence number is used, so the PC sees the gap); any other frame waits for room.
+void send(uint8_t type, const uint8_t *payload, uint8_t len, bool periodic = false,
+          uint8_t framing = 2) {
+  uint8_t body[MAX_BODY], enc[MAX_ENCODED + 1];
+  body[0] = type;
+  body[1] = tx_seq++;
+  memcpy(body + HEADER_LEN, payload, len);
+  uint8_t n = HEADER_LEN + len;
+  if (framing == 1) {
+    put_u16(body + n, crc16_ccitt_false(body, n));
+    n += CRC_LEN_V1;
+  } else {
+    put_u32(body + n, crc32(body, n));
+    n += CRC_LEN;
+  }
+  uint8_t m = cobs_encode(body, n, enc);
+  enc[m++] = 0;
+  if (periodic && Serial.availableForWrite() < m) { tx_overflows++; return; }
+  Serial.write(enc, m);
+}
+
+void send_ack(uint8_t type, uint16_t cmd_id, uint8_t result) {
+  uint8_t p[4] = {type, 0, 0, result};
+  put_u16(p + 1, cmd_id);
+  send(MT_ACK, p, sizeof p);
+}
+
+void send_param(uint16_t cmd_id, uint8_t param, float value) {
+  uint8_t p[7];
+  put_u16(p, cmd_id);
+  p[2] = param;
+  memcpy(p + 3, &value, 4);
+  send(MT_PARAM, p, sizeof p);
+}
+
+void send_hello_reply(uint8_t framing) {
+  uint8_t p[13] = {PROTOCOL_VERSION, FW_MAJOR, FW_MINOR, FW_PATCH};
+  put_u32(p + 4, boot_id);
+  put_u32(p + 8, micros());
+  p[12] = state;
+  send(MT_HELLO_REPLY, p, sizeof p, false, framing);
+}
+
+void send_status(uint32_t t_us) {
+  uint8_t p[31];
+  const RxStats &s = rx.stats;
+  put_u32(p, t_us);
+  put_u32(p + 4, boot_id);
+  p[8] = state;
+  p[9] = faults;
+  p[10] = reel_on ? 1 : 0;
+  put_u16(p + 11, battery_mv);
+  put_u32(p + 13, s.frames_ok);
+  put_u32(p + 17, s.crc_errors);
+  put_u32(p + 21, s.bad_lengths + s.unknown_types + s.cobs_errors + s.overflows);
+  put_u32(p + 25, tx_overflows);
+  put_u16(p + 29, last_cmd_id);
+  send(MT_STATUS, p, sizeof p, true);
+}
+
+// ---- events ----------------------------------------------------------------------------------
+
+void event(uint8_t kind, uint32_t t_us, int32_t value) {
+  uint8_t slot = 0;
+  for (uint8_t i = 0; i < EVENT_SLOTS; i++) {
+    if (events[i].sent >= 3) { slot = i; break; }
+    if (events[i].created_us - events[slot].created_us > 0x7FFFFFFFUL) slot = i;   // oldest
+  }
+  PendingEvent &e = events[slot];
+  e.id = ++event_id;
+  e.kind = kind;
+  e.t_us = t_us;
+  e.value = value;
+  e.created_us = micros();
+  e.sent = 0;
+}
+
+void send_due_events(uint32_t now) {
+  for (uint8_t i = 0; i < EVENT_SLOTS; i++) {
+    PendingEvent &e = events[i];
+    while (e.sent < 3 && now - e.created_us >= EVENT_REPEAT_US[e.sent]) {
+      uint8_t p[11];
+      put_u16(p, e.id);
+      p[2] = e.kind;
+      put_u32(p + 3, e.t_us);
+      put_u32(p + 7, (uint32_t)e.value);
+      send(MT_EVENT, p, sizeof p);
+      e.sent++;
+    }
+  }
+}
+
+// ---- actuators -------------------------------------------------------------------------------
+
+void reel_start(uint16_t permille) {
+  uint8_t duty = (uint8_t)(((uint32_t)permille * 255 + 500) / 1000);
+  digitalWrite(PIN_REEL_IN2, LOW);
+  analogWrite(PIN_REEL_IN1, duty);
+  reel_on = true;
+}
+
+void reel_stop() {
+  analogWrite(PIN_REEL_IN1, 0);            // both inputs low: coast; the worm gear holds theta
+  digitalWrite(PIN_REEL_IN2, LOW);
+  reel_on = false;
+}
+
+void latch_fault(uint8_t bit) {
+  faults |= bit;
+  clearable = false;
+  state = S_FAULT;
+}
+
+// ---- IMU -------------------------------------------------------------------------------------
+
+void imu_grid(uint32_t now) {
+  imu_period_q8 = (uint32_t)(256.0f * 1e6f / imu_rate + 0.5f);
+  next_imu_us = now + (imu_period_q8 >> 8);
+  imu_frac = 0;
+}
+
+void imu_advance(uint32_t now) {
+  uint16_t frac = (uint16_t)imu_frac + (imu_period_q8 & 0xFF);
+  next_imu_us += (imu_period_q8 >> 8) + (frac >> 8);
+  imu_frac = frac & 0xFF;
+  if ((int32_t)(now - next_imu_us) > (int32_t)(imu_period_q8 >> 8)) imu_grid(now);  // fell behind
+}
+
+void detect_jump(int16_t az, uint32_t t_us) {
+  if (jump_phase == 1) {
+    if (az < TAKEOFF_AZ) {
+      jump_phase = 2;
+      takeoff_us = t_us;
+      if (state == S_RELEASED) state = S_AIRBORNE;
+      event(EV_TAKEOFF, t_us, 0);
+    } else if (t_us - release_us > TAKEOFF_TIMEOUT_US) {
+      jump_phase = 0;                        // never left the ground: value 1 = not detected
+      if (state == S_RELEASED) state = S_LANDED;
+      event(EV_LANDING, t_us, 1);
+    }
+  } else if (jump_phase == 2) {
+    uint32_t flight = t_us - takeoff_us;
+    if ((flight > MIN_FLIGHT_US && az > LANDING_AZ) || flight > FLIGHT_TIMEOUT_US) {
+      jump_phase = 0;
+      if (state == S_AIRBORNE) state = S_LANDED;
+      event(EV_LANDING, t_us, flight > FLIGHT_TIMEOUT_US ? 1 : 0);
+    }
+  }
+}
+
+void sample_imu(uint32_t t_us) {
+  if (!bno055::read_motion(imu)) {
+    if (++imu_failures >= 3) faults |= F_IMU;
+    return;
+  }
+  imu_failures = 0;
+  if (t_us - last_quat_us >= QUAT_PERIOD_US - 500 && bno055::read_quat(quat)) last_quat_us = t_us;
+  detect_jump(imu.az, t_us);
+  if (!(fields & SF_IMU)) return;
+  int16_t clip = (int16_t)(accel_range * 980.665f + 0.5f);
+  uint8_t sat = 0;
+  if (abs(imu.ax) >= clip) sat |= 1;
+  if (abs(imu.ay) >= clip) sat |= 2;
+  if (abs(imu.az) >= clip) sat |= 4;
+  if (abs(imu.gx) >= GYRO_CLIP || abs(imu.gy) >= GYRO_CLIP || abs(imu.gz) >= GYRO_CLIP) sat |= 8;
+  uint8_t p[25];
+  put_u32(p, t_us);
+  for (uint8_t i = 0; i < 4; i++) put_u16(p + 4 + 2 * i, quat[i]);
+  put_u16(p + 12, imu.gx); put_u16(p + 14, imu.gy); put_u16(p + 16, imu.gz);
+  put_u16(p + 18, imu.ax); put_u16(p + 20, imu.ay); put_u16(p + 22, imu.az);
+  p[24] = sat;
+  send(MT_IMU, p, sizeof p, true);
+}
+
+void read_battery() {
+  uint32_t adc = analogRead(PIN_BATTERY);
+  battery_mv = (uint16_t)(adc * ADC_REF_MV * BATTERY_DIVIDER / 1023);
+  battery_low_count = battery_mv < BATTERY_LOW_MV ? battery_low_count + 1 : 0;
+  if (battery_low_count >= 10) faults |= F_BATTERY;       // 1 s below the cut-off
+}
+
+void slow_tick(uint32_t t_us) {
+  read_battery();
+  if (fields & SF_IMU_AUX) {
+    int8_t temp = 0;
+    uint8_t calib = 0;
+    if (bno055::read_aux(temp, calib)) {
+      uint8_t p[12];
+      put_u32(p, t_us);
+      put_u16(p + 4, imu.mx); put_u16(p + 6, imu.my); put_u16(p + 8, imu.mz);
+      p[10] = (uint8_t)temp;
+      p[11] = calib;
+      send(MT_IMU_AUX, p, sizeof p, true);
+    }
+  }
+  if (fields & SF_STATUS) send_status(t_us);
+}
+
+// ---- commands --------------------------------------------------------------------------------
+
+bool param_value(uint8_t param, float &value) {
+  switch (param) {
+    case P_IMU_RATE_HZ: value = imu_rate; return true;
+    case P_ACCEL_RANGE_G: value = accel_range; return true;
+    case P_WATCHDOG_MS: value = watchdog_ms; return true;
+    case P_REEL_MAX_SPEED: value = reel_max_speed; return true;
+  }
+  return false;
+}
+
+// Run a new command; its result; *param_out/value_out set when a PARAM reply follows.
+uint8_t execute(const RxFrame &f, uint32_t now, bool &has_param, uint8_t &param, float &value) {
+  const uint8_t *p = f.payload;
+  has_param = false;
+  switch (f.type) {
+    case MT_ESTOP:
+      reel_stop();
+      latch_fault(F_ESTOP);
+      event(EV_ESTOP, now, 0);
+      return R_OK;
+    case MT_REEL_STOP:
+      reel_stop();
+      if (state == S_WINDING) state = S_ARMED;
+      return R_OK;
+    case MT_STREAM: {
+      uint16_t rate = get_u16(p + 2);
+      if (rate < 1 || rate > 1000 || (p[4] & ~SF_ALL)) return R_RANGE;
+      fields = p[4];
+      imu_rate = rate;
+      imu_grid(now);
+      next_slow_us = now + SLOW_PERIOD_US;
+      return R_OK;
+    }
+    case MT_GET_PARAM:
+      param = p[2];
+      if (!param_value(param, value)) return R_UNKNOWN;
+      has_param = true;
+      return R_OK;
+    case MT_SET_PARAM: {
+      param = p[2];
+      float v;
+      memcpy(&v, p + 3, 4);
+      if (!param_value(param, value)) return R_UNKNOWN;
+      has_param = true;
+      uint8_t result = R_OK;
+      bool ok = isfinite(v);
+      if (ok && param == P_IMU_RATE_HZ && v >= 1 && v <= 1000) {
+        imu_rate = v;
+        if (fields & SF_IMU) imu_grid(now);
+      } else if (ok && param == P_ACCEL_RANGE_G && (v == 2 || v == 4 || v == 8 || v == 16)) {
+        accel_range = (uint8_t)v;
+        if (!bno055::set_range(accel_range)) faults |= F_IMU;
+      } else if (ok && param == P_WATCHDOG_MS && v >= 10 && v <= 3.6e6f) {
+        watchdog_ms = v;
+      } else if (ok && param == P_REEL_MAX_SPEED && v > 0 && v <= 100) {
+        if (reel_on) result = R_BUSY;
+        else reel_max_speed = v;
+      } else {
+        result = R_RANGE;
+      }
+      param_value(param, value);
+      return result;
+    }
+  }
+  if (state == S_BOOT) return R_BAD_STATE;
+  switch (f.type) {
+    case MT_ARM:
+      if (state == S_IDLE || state == S_ARMED) { state = S_ARMED; return R_OK; }
+      if (state == S_FAULT) {
+        if (!clearable) return R_FAULT;
+        faults = 0;
+        clearable = false;
+        if (!docked || jump_phase) {
+          state = jump_phase == 0 ? S_LANDED : S_AIRBORNE;
+          return R_BAD_STATE;                 // faults cleared, but the robot is not docked
+        }
+        state = S_ARMED;
+        return R_OK;
+      }
+      return R_BAD_STATE;
+    case MT_DISARM:
+      reel_stop();
+      if (state == S_ARMED || state == S_WINDING) state = S_IDLE;
+      else if (state == S_FAULT) clearable = true;
+      return R_OK;
+    case MT_REEL_WIND: {
+      if (state == S_FAULT) return R_FAULT;
+      if (state == S_WINDING) return R_BUSY;
+      if (state != S_ARMED) return R_BAD_STATE;
+      uint16_t speed = get_u16(p + 2), duration = get_u16(p + 4);
+      if (speed < 1 || speed > 1000 || duration == 0) return R_RANGE;
+      reel_start(speed);
+      wind_deadline_us = now + (uint32_t)duration * 1000UL;
+      state = S_WINDING;
+      return R_OK;
+    }
+  }
+  return R_UNKNOWN;
+}
+
+void handle_command(const RxFrame &f, uint32_t now) {
+  uint16_t cmd_id = get_u16(f.payload);
+  last_cmd_id = cmd_id;
+  for (uint8_t i = 0; i < dedup_count; i++) {
+    DedupEntry &d = dedup[i];
+    if (d.type == f.type && d.cmd_id == cmd_id) {   // a retransmission: answer, don't re-run
+      send_ack(f.type, cmd_id, d.result);
+      if (d.param) send_param(cmd_id, d.param, d.value);
+      return;
+    }
+  }
+  bool has_param = false, booting = false;
+  uint8_t param = 0, result;
+  float value = 0;
+  if (!version_ok) {
+    result = R_VERSION;
+  } else {
+    booting = state == S_BOOT;
+    result = execute(f, now, has_param, param, value);
+  }
+  if (!booting) {     // a command refused while booting may be retried with its id
+    DedupEntry &d = dedup[dedup_head];
+    d.type = f.type;
+    d.cmd_id = cmd_id;
+    d.result = result;
+    d.param = has_param ? param : 0;
+    d.value = value;
+    dedup_head = (dedup_head + 1) % DEDUP_SIZE;
+    if (dedup_count < DEDUP_SIZE) dedup_count++;
+  }
+  send_ack(f.type, cmd_id, result);
+  if (has_param) send_param(cmd_id, param, value);
+}
+
+void handle(const RxFrame &f, uint32_t t_rx) {
+  last_rx_us = t_rx;                           // any valid frame feeds the watchdog
+  if (f.type == MT_HELLO) {
+    version_ok = f.framing == 2 && f.payload[0] == PROTOCOL_VERSION;
+    send_hello_reply(f.framing);
+  } else if (f.type == MT_HEARTBEAT) {
+    uint8_t p[16];
+    memcpy(p, f.payload, 8);
+    put_u32(p + 8, t_rx);
+    put_u32(p + 12, micros());
+    send(MT_TIME_ECHO, p, sizeof p);
+  } else if (f.type >= MT_ARM && f.type <= MT_GET_PARAM) {
+    handle_command(f, t_rx);
+  }                                            // robot -> PC types: valid, nothing to do
+}
+
+// ---- latch and dock --------------------------------------------------------------------------
+
+void on_latch_edge() {
+  if (!latch_edge) { latch_edge_us = micros(); latch_edge = true; }
+}
+
+void check_latch(uint32_t now) {
+  if (latch_edge) {
+    noInterrupts();
+    uint32_t t = latch_edge_us;
+    latch_edge = false;
+    interrupts();
+    if (jump_phase == 0 && docked) {
+      reel_stop();
+      docked = false;
+      jump_phase = 1;
+      release_us = t;
+      if (state == S_WINDING) state = S_RELEASED;
+      event(EV_LATCH_RELEASE, t, THETA0_URAD);
+    }
+  }
+  bool closed = digitalRead(PIN_LATCH) == LOW;
+  if (!closed || docked || jump_phase != 0) { latch_low_since = now; return; }
+  if (now - latch_low_since >= REDOCK_DEBOUNCE_US) {     // re-docked by hand: latch closed again
+    docked = true;
+    if (state == S_LANDED) state = S_IDLE;
+    event(EV_REDOCK, now, 0);
+  }
+}
+
+void check_timers(uint32_t now) {
+  if (state == S_WINDING && (int32_t)(now - wind_deadline_us) >= 0) {
+    reel_stop();
+    state = S_ARMED;
+    event(EV_REEL_TIMEOUT, now, 0);
+  }
+  if (state == S_ARMED || state == S_WINDING || reel_on) {
+    uint32_t silence = now - last_rx_us;
+    if (silence >= (uint32_t)(watchdog_ms * 1000.0f)) {
+      reel_stop();
+      latch_fault(F_WATCHDOG);
+      event(EV_WATCHDOG, now, (int32_t)((silence + 500) / 1000));
+    }
+  }
+}
+
+uint32_t make_boot_id() {
+  uint32_t count;
+  EEPROM.get(0, count);
+  count++;
+  EEPROM.put(0, count);
+  uint8_t seed[12];
+  put_u32(seed, count);
+  for (uint8_t i = 0; i < 4; i++) put_u16(seed + 4 + 2 * i, analogRead(A6) ^ (analogRead(A7) << 6));
+  uint32_t id = crc32(seed, sizeof seed) ^ micros();
+  return id ? id : 1;
+}
+
+}  // namespace
+
+void setup() {
+  pinMode(PIN_REEL_IN1, OUTPUT);
+  pinMode(PIN_REEL_IN2, OUTPUT);
+  reel_stop();
+  pinMode(PIN_BRIDGE_NSLEEP, OUTPUT);
+  digitalWrite(PIN_BRIDGE_NSLEEP, HIGH);
+  pinMode(PIN_LATCH, INPUT_PULLUP);
+  pinMode(PIN_LED, OUTPUT);
+  DDRB |= LOOP_PIN_MASK;
+  Serial.begin(CLOVER_BAUD);
+  Wire.begin();
+  Wire.setClock(TWI_CLOCK_HZ);
+  Wire.setWireTimeout(5000, true);            // a hung bus must not stop the watchdog
+  boot_id = make_boot_id();
+  for (uint8_t i = 0; i < EVENT_SLOTS; i++) events[i].sent = 3;
+  if (!bno055::begin(accel_range)) faults |= F_IMU;
+  read_battery();
+  uint32_t now = micros();
+  docked = digitalRead(PIN_LATCH) == LOW;
+  attachInterrupt(digitalPinToInterrupt(PIN_LATCH), on_latch_edge, RISING);
+  state = docked ? S_IDLE : S_LANDED;
+  last_rx_us = now;
+  imu_grid(now);
+  next_slow_us = now + SLOW_PERIOD_US;
+  event(EV_BOOT, now, 0);
+}
+
+void loop() {
+  PINB = LOOP_PIN_MASK;                        // writing PINB toggles: one edge per loop
+  RxFrame frame;
+  while (Serial.available() > 0) {
+    if (rx.feed((uint8_t)Serial.read(), frame)) handle(frame, micros());
+  }
+  uint32_t now = micros();
+  check_latch(now);
+  check_timers(now);
+  if ((int32_t)(now - next_imu_us) >= 0) {
+    imu_advance(now);
+    sample_imu(now);
+  }
+  now = micros();
+  if ((int32_t)(now - next_slow_us) >= 0) {
+    next_slow_us = now + SLOW_PERIOD_US;
+    slow_tick(now);
+  }
+  send_due_events(micros());
+  digitalWrite(PIN_LED, state == S_FAULT || (state == S_WINDING && (now >> 17) & 1));
+}
