@@ -14,6 +14,7 @@ setup(
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', sorted(glob('config/*.yaml'))),
     ],
+    package_data={'clover_sim.avr': ['shim.c']},
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='CLOVER lab',

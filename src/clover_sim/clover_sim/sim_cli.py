@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 
@@ -54,6 +55,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f'run faster than real time (x{FAST_SPEED:g}, or --speed)')
     p.add_argument('--speed', metavar='X', type=float, help='simulation seconds per wall second')
     p.add_argument('--duration', metavar='S', type=float, help='stop after S s of simulation time')
+    p.add_argument('--firmware', metavar='ELF',
+                   help='run this AVR firmware ELF in simavr instead of the Python robot '
+                        '(firmware in the loop; build it with make -C firmware)')
     p.add_argument('--exit-on-stdin-eof', action='store_true', help=argparse.SUPPRESS)
 
 
@@ -70,8 +74,14 @@ def _overrides(items) -> dict:
     return dict(parse_assignment(text) for text in items)
 
 
-def build(args, on_truth=None, log=None) -> SimServer:
-    """A SimServer from parsed options (shared with the ROS node); raises SimInputError."""
+# options the firmware-in-the-loop robot cannot honour (its MCU clock, watchdog and link are real)
+FIRMWARE_UNSUPPORTED = {'socket': None, 'drop_rate': 0.0, 'flip_rate': 0.0, 'latency': 0.0,
+                        'burst': 0, 'link_drop_after': None, 'reboot_after': None,
+                        'clock_offset': 0.0, 'clock_drift_ppm': 0.0, 'watchdog_ms': 300.0}
+
+
+def build(args, on_truth=None, log=None):
+    """A SimServer (or FirmwareServer with --firmware) from parsed options; raises SimInputError."""
     from . import jump_profile
     speed = args.speed if args.speed is not None else (FAST_SPEED if args.fast else 1.0)
     if not speed > 0:
@@ -80,6 +90,8 @@ def build(args, on_truth=None, log=None) -> SimServer:
     profile = jump_profile.build_profile(params)
     imu = ImuConfig(rate_hz=args.rate, accel_range_g=args.accel_range, accel_noise=args.noise,
                     gyro_noise=args.gyro_noise)
+    if getattr(args, 'firmware', None):
+        return _build_firmware(args, speed, profile, imu, on_truth, log)
     fw = FirmwareConfig(imu=imu, clock=McuClock(args.clock_offset, args.clock_drift_ppm),
                         seed=args.seed, watchdog_ms=args.watchdog_ms,
                         reel_max_speed=args.reel_max_speed)
@@ -102,6 +114,24 @@ def build(args, on_truth=None, log=None) -> SimServer:
     return SimServer(fw, profile, transport, faults, server_cfg, on_truth=on_truth, log=log)
 
 
+def _build_firmware(args, speed, profile, imu, on_truth, log):
+    """The firmware-in-the-loop server; refuses options only the Python robot implements."""
+    from .avr.server import FilConfig, FirmwareServer
+    bad = [name for name, default in FIRMWARE_UNSUPPORTED.items()
+           if getattr(args, name, default) not in (default, None) and getattr(args, name) != default]
+    if bad:
+        raise SimInputError('--firmware does not support --' + ', --'.join(b.replace('_', '-') for b in bad)
+                            + ' (the firmware sets its own clock and watchdog; link faults are the '
+                            'Python robot\'s)')
+    if args.auto_redock is not None and args.auto_redock < 0:
+        raise SimInputError('--auto-redock must be >= 0 s')
+    cfg = FilConfig(elf=args.firmware, speed=speed, reel_max_speed=args.reel_max_speed,
+                    seed=args.seed, link=args.link, auto_redock=args.auto_redock,
+                    truth_json=args.truth_json, stdin_commands=True,
+                    exit_on_stdin_eof=args.exit_on_stdin_eof)
+    return FirmwareServer(cfg, profile, imu, on_truth=on_truth, log=log)
+
+
 def run(args) -> int:
     """Handler of `clover sim`: print the device path first, serve until signalled."""
     server = build(args)
@@ -116,6 +146,11 @@ def run(args) -> int:
     finally:
         server.transport.remove_link()
         server.transport.close()
+        if hasattr(server, 'loop_stats'):
+            server.log(f'sim: firmware: {len(server.truths)} jumps, t={server.t:.2f} s; '
+                       f'main loop {server.loop_stats()}; IMU reads {server.imu_timing()}')
+            sys.stderr.flush()
+            os._exit(0)      # simavr's uart_pty thread cannot be stopped cleanly from Python
         timing = server.timing()
         inj = server.injected()
         server.log(f'sim: {len(server.fw.truths)} jumps, t={server.t:.2f} s; timing {timing}; '

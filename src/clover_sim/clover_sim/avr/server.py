@@ -1,0 +1,319 @@
+"""Firmware in the loop: the AVR firmware ELF in simavr, wired to the virtual robot's plant.
+
+The firmware's UART0 is a pty (the PC side opens it like the robot's rfcomm port). Its I2C bus
+holds the BNO055 register model, fed by the same ImuSynth and Plant the Python virtual robot
+uses (Plant.start_wind/stop_wind/release_due/release/redock, ImuSynth.sample/aux: the public
+entry points). The reel is the H-bridge input pin's PWM duty (timer 1, OC1A = D9) times the
+motor's full-speed theta rate; the latch switch (D2) opens when the plant says the linkage
+reached theta0, and closes again on a re-dock; the battery divider is an ADC voltage.
+Simulation time is the AVR's cycle count / 16 MHz, paced to `speed` x real time by the shim.
+"""
+from __future__ import annotations
+
+import ctypes
+import math
+import os
+import select
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..errors import SimInputError
+from ..imu_synth import ImuConfig, ImuSynth, McuClock
+from ..jump_profile import JumpProfile
+from ..plant import JumpTimes, Plant
+from ..truth import JumpTruth, write_json
+from . import shim
+from .bno055 import Bno055Model
+
+MCU = 'atmega328p'
+F_CPU = 16_000_000
+TICK = 0.001                 # s of sim time between plant updates (and at each release)
+# ATmega328P data-space addresses of the pins and timer registers the plant looks at
+PORTB, PIND, TCCR1A, OCR1AL, OCR1BL = 0x25, 0x29, 0x80, 0x88, 0x8A
+COM1A1, COM1B1 = 0x80, 0x20
+IN1_BIT, IN2_BIT, NSLEEP_BIT = 1, 2, 0          # PB1 = D9, PB2 = D10, PB0 = D8
+LATCH_PORT, LATCH_BIT = b'D', 2                 # D2 / INT0: LOW = latched
+LOOP_PORT, LOOP_BIT = b'B', 4                   # D12 toggles once per firmware main loop
+BATTERY_CHANNEL, BATTERY_DIVIDER = 0, 2
+
+
+@dataclass(frozen=True)
+class FilConfig:
+    """How the firmware-in-the-loop run is set up (SI units)."""
+    elf: str
+    speed: float = 1.0               # sim seconds per wall second; <= 0: as fast as possible
+    reel_max_speed: float = 1.0      # rad/s of theta at full PWM (the motor + reel)
+    battery_mv: int = 7400
+    seed: int = 0
+    link: str | None = None
+    auto_redock: float | None = None
+    truth_json: str | None = None
+    stdin_commands: bool = True
+    exit_on_stdin_eof: bool = False
+    truth_every: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not Path(self.elf).is_file():
+            raise SimInputError(f'firmware ELF {self.elf} not found (build it: make -C firmware)')
+        if not 0 < self.reel_max_speed <= 100:
+            raise SimInputError(f'reel max speed {self.reel_max_speed:g} rad/s is not in (0, 100]')
+
+
+class _Pty:
+    """The SimServer transport surface the CLI and node use: path, remove_link(), close()."""
+
+    def __init__(self, device: str, link: str | None) -> None:
+        self.device = device
+        self.link = Path(link) if link else None
+        if self.link:
+            tmp = self.link.with_name(self.link.name + '.tmp')
+            if tmp.is_symlink() or tmp.exists():
+                tmp.unlink()
+            os.symlink(device, tmp)
+            os.replace(tmp, self.link)
+
+    @property
+    def path(self) -> str:
+        return str(self.link) if self.link else self.device
+
+    def remove_link(self) -> None:
+        if self.link and self.link.is_symlink() and os.readlink(self.link) == self.device:
+            self.link.unlink()
+
+    def close(self) -> None:
+        pass
+
+
+class FirmwareServer:
+    """Runs the ELF in simavr against Plant + ImuSynth; run() blocks, stop() from elsewhere."""
+
+    def __init__(self, config: FilConfig, profile: JumpProfile, imu: ImuConfig = ImuConfig(),
+                 on_truth: Callable[[JumpTruth], None] | None = None,
+                 log: Callable[[str], None] | None = None) -> None:
+        self.config = config
+        self.on_truth = on_truth
+        self.log = log or (lambda text: print(text, file=sys.stderr, flush=True))
+        self.plant = Plant(profile)
+        self.imu = ImuSynth(imu, seed=config.seed)
+        self.clock = McuClock()
+        self.truths: list[JumpTruth] = []
+        self._lock = threading.Lock()
+        self._stop = False
+        self._requests: list[str] = []
+        self._error: BaseException | None = None
+        self._drive = 0.0
+        self._latched = True
+        self._pin_set = False
+        self._redock_at = math.inf
+        self._reported = 0
+        self.t = 0.0
+        self.lib = shim.load()
+        self.bno = Bno055Model(sample=lambda t: self.imu.sample(t, self.plant, 0),
+                               aux=lambda: self.imu.aux(0), set_range=self._set_range,
+                               t_now=lambda: self.lib.shim_cycle(self.h) / F_CPU)
+        self._twi_cb = shim.TWI_CB(self._on_twi)       # keep references: C holds the pointers
+        self._tick_cb = shim.TICK_CB(self._on_tick)
+        self.h = self.lib.shim_new(config.elf.encode(), MCU.encode(), F_CPU, self._twi_cb,
+                                   self._tick_cb)
+        if not self.h:
+            raise SimInputError(f'simavr could not load {config.elf}')
+        self.lib.shim_watch_loop_pin(self.h, LOOP_PORT, LOOP_BIT)
+        self.transport = _Pty(self.lib.shim_pty_name(self.h).decode(), config.link)
+        self.epoch_time_ns = time.time_ns()
+
+    # ---- simulation-thread callbacks -------------------------------------------------------------
+
+    def _set_range(self, g: float) -> None:
+        self.imu.accel_range_g = g
+
+    def _on_twi(self, kind: int, byte: int) -> int:
+        try:
+            return self.bno.on_twi(kind, byte)
+        except BaseException as exc:           # never unwind through C: stop and report
+            self._fail(exc)
+            return 0
+
+    def _on_tick(self, cycle: int) -> int:
+        try:
+            return self._tick(cycle)
+        except BaseException as exc:
+            self._fail(exc)
+            return cycle + F_CPU
+
+    def _fail(self, exc: BaseException) -> None:
+        if self._error is None:
+            self._error = exc
+        self._stop = True
+
+    def _pwm(self, com_bit: int, ocr: int, port_bit: int) -> float:
+        """Duty (0..1) of one timer-1 output pin: PWM when its COM bit is set, else the pin level."""
+        lib, h = self.lib, self.h
+        if lib.shim_read_io(h, TCCR1A) & com_bit:
+            return lib.shim_read_io(h, ocr) / 255.0
+        return 1.0 if lib.shim_read_io(h, PORTB) >> port_bit & 1 else 0.0
+
+    def _tick(self, cycle: int) -> int:
+        lib, h, plant = self.lib, self.h, self.plant
+        t = cycle / F_CPU
+        self.t = t
+        with self._lock:
+            requests, self._requests = self._requests, []
+        if 'redock' in requests or t >= self._redock_at:
+            self._redock_at = math.inf
+            if not plant.docked and not self._in_flight(t):
+                plant.redock(t)
+                self._drive = 0.0
+        awake = lib.shim_read_io(h, PORTB) >> NSLEEP_BIT & 1
+        drive = max(0.0, self._pwm(COM1A1, OCR1AL, IN1_BIT) - self._pwm(COM1B1, OCR1BL, IN2_BIT))
+        drive = drive if awake else 0.0
+        if not plant.docked:
+            drive = 0.0                          # reel free-wheels: nothing to wind after release
+        if drive != self._drive:
+            if drive > 0:
+                plant.start_wind(t, drive * self.config.reel_max_speed, drive)
+            else:
+                plant.stop_wind(t)
+            self._drive = drive
+        due = plant.release_due()
+        if due is not None and t >= due - 1e-6:
+            plant.release(t)
+            self._drive = 0.0
+        latched = plant.docked
+        pin = lib.shim_read_io(h, PIND) >> LATCH_BIT & 1
+        if latched != self._latched or not self._pin_set or pin != (0 if latched else 1):
+            # re-asserted when the firmware's PORTD write (pull-up) overrode the switch
+            lib.shim_set_pin(h, LATCH_PORT, LATCH_BIT, 0 if latched else 1)
+            self._latched, self._pin_set = latched, True
+        mv = self.config.battery_mv - (150 if plant.winding else 0)
+        lib.shim_set_adc_mv(h, BATTERY_CHANNEL, int(mv / BATTERY_DIVIDER))
+        self._collect_truths(t)
+        nxt = t + TICK
+        due = plant.release_due()
+        if due is not None:
+            nxt = min(nxt, max(due, t + 1e-6))
+        return int(math.ceil(nxt * F_CPU))
+
+    def _in_flight(self, t: float) -> bool:
+        return bool(self.plant.jumps) and t < self.plant.jumps[-1].t_landing
+
+    def _collect_truths(self, t: float) -> None:
+        jumps = self.plant.jumps
+        while len(self.truths) < len(jumps) and t >= jumps[len(self.truths)].t_landing:
+            truth = self._truth(jumps[len(self.truths)])
+            with self._lock:
+                self.truths.append(truth)
+            if self.config.auto_redock is not None:
+                self._redock_at = t + self.config.auto_redock
+
+    def _truth(self, jump: JumpTimes) -> JumpTruth:
+        p = jump.profile
+        stamp = self.clock.stamp
+        return JumpTruth(
+            index=jump.index, boot_id=0, t_release=jump.t_release, t_takeoff=jump.t_takeoff,
+            t_landing=jump.t_landing, mcu_release_us=stamp(jump.t_release),
+            mcu_takeoff_us=stamp(jump.t_takeoff), mcu_landing_us=stamp(jump.t_landing),
+            theta_release=jump.theta_release, flight_time=p.flight_time, v0=p.v0, apex=p.apex,
+            E_K=p.E_K, E_P=p.E_P, efficiency=p.efficiency, E_K_dyad=p.E_K_dyad,
+            E_P_dyad=p.E_P_dyad, mass=p.mass)
+
+    # ---- control ---------------------------------------------------------------------------------
+
+    def request(self, command: str) -> None:
+        """Queue 'redock' or 'quit' (thread-safe)."""
+        if command == 'quit':
+            self._stop = True
+            return
+        with self._lock:
+            self._requests.append(command)
+
+    def stop(self) -> None:
+        self._stop = True
+
+    def loop_stats(self) -> dict:
+        """Firmware main-loop period from the D12 marker: max and mean in us, loops counted."""
+        mx, total, n = ctypes.c_uint64(), ctypes.c_uint64(), ctypes.c_uint64()
+        self.lib.shim_loop_stats(self.h, ctypes.byref(mx), ctypes.byref(total), ctypes.byref(n))
+        # one edge per loop: the interval between edges is one loop
+        return {'loops': n.value, 'max_us': mx.value / F_CPU * 1e6,
+                'mean_us': (total.value / n.value / F_CPU * 1e6) if n.value else float('nan')}
+
+    def imu_timing(self) -> dict:
+        """When the firmware read the sensor: interval stats of the ACC bursts, in ms."""
+        ts = np.array(self.bno.sample_times)
+        if len(ts) < 3:
+            return {'imu_reads': int(len(ts))}
+        d = np.diff(ts) * 1e3
+        return {'imu_reads': int(len(ts)), 'interval_mean_ms': float(d.mean()),
+                'interval_std_ms': float(d.std()), 'interval_max_ms': float(d.max())}
+
+    def write_truth(self) -> None:
+        if self.config.truth_json:
+            with self._lock:
+                truths = list(self.truths)
+            write_json(self.config.truth_json, truths, {},
+                       {'sim_time': self.t, 'device': self.transport.path,
+                        'epoch_time_ns': self.epoch_time_ns, 'speed': self.config.speed,
+                        'firmware': self.config.elf, 'loop': self.loop_stats(),
+                        'imu_timing': self.imu_timing()})
+
+    def run(self, duration: float | None = None) -> None:
+        """Run the firmware until stop() / 'quit' / `duration` s of simulation time."""
+        self.epoch_time_ns = time.time_ns()
+        if self.lib.shim_start(self.h, float(self.config.speed), 0) != 0:
+            raise SimInputError('cannot start the simulation thread')
+        stdin_open = self.config.stdin_commands
+        buf = b''
+        last_write = 0.0
+        try:
+            while not self._stop:
+                if duration is not None and self.t >= duration:
+                    break
+                if not self.lib.shim_running(self.h):
+                    self.log('sim: the firmware stopped (simavr cpu state done/crashed)')
+                    break
+                r = []
+                if stdin_open:
+                    r, _, _ = select.select([0], [], [], 0.05)
+                else:
+                    time.sleep(0.05)
+                if r:
+                    data = os.read(0, 4096)
+                    if not data:
+                        stdin_open = False
+                        if self.config.exit_on_stdin_eof:
+                            break
+                    buf += data
+                    while b'\n' in buf:
+                        line, _, buf = buf.partition(b'\n')
+                        word = line.decode(errors='replace').strip()
+                        if word:
+                            self.request(word)
+                self._report_new()
+                if time.monotonic() - last_write > self.config.truth_every:
+                    self.write_truth()
+                    last_write = time.monotonic()
+        finally:
+            self._stop = True
+            self.lib.shim_stop(self.h)
+            self._report_new()
+            self.write_truth()
+        if self._error is not None:
+            raise self._error
+
+    def _report_new(self) -> None:
+        with self._lock:
+            new = self.truths[self._reported:]
+            self._reported = len(self.truths)
+        for truth in new:
+            self.log(f'sim: jump {truth.index}: release {truth.t_release:.4f} s, take-off '
+                     f'{truth.t_takeoff:.4f} s, landing {truth.t_landing:.4f} s, v0 {truth.v0:.3f} m/s')
+            if self.on_truth:
+                self.on_truth(truth)
+        if new:
+            self.write_truth()
