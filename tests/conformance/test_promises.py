@@ -288,25 +288,42 @@ def test_reel_timeout(robot):
     stream(link, 50, 4)
     assert link.result('ARM') == 'OK'
     mark = link.mark()
+    pc = time.monotonic_ns()
+    link.send('HEARTBEAT', pc)                 # its TIME_ECHO stamps the wind start on the MCU
     ack = link.command('REEL_WIND', 100, 200)
     assert ack.f['result'] == R['OK']
-    ev = _wait_event(link, 'REEL_TIMEOUT', mark, 2.0)
-    assert 0.15 < ev.t - ack.t < 0.35
+    echo = link.wait(lambda r: r.name == 'TIME_ECHO' and r.f['pc_time_ns'] == pc, 1.0, since=mark).f
+    ev = _wait_event(link, 'REEL_TIMEOUT', mark, 2.0).f
+    assert 195.0 <= ((ev['t_us'] - echo['mcu_rx_us']) % (1 << 32)) / 1e3 <= 215.0
     assert link.status()['state'] == S['ARMED']
 
 
 # ---- events, damage, streams -------------------------------------------------------------------
 
 def test_events_sent_three_times(robot):
+    """Copies at 0, 20 and 60 ms on the robot's clock: each copy's send time is bracketed by the
+    TIME_ECHOs (mcu_tx_us) of HEARTBEATs sent every ~5 ms around it in the byte stream."""
     link = robot.link
     mark = link.mark()
     assert link.result('ESTOP') == 'OK'
-    time.sleep(0.25)
-    copies = [r for r in link.frames('EVENT', mark) if r.f['kind'] == E['ESTOP']]
-    assert len(copies) == 3 and len({c.f['event_id'] for c in copies}) == 1
-    assert len({c.f['t_us'] for c in copies}) == 1
-    gaps = [copies[1].t - copies[0].t, copies[2].t - copies[0].t]
-    assert 0.010 < gaps[0] < 0.035 and 0.045 < gaps[1] < 0.080, gaps
+    end = time.monotonic() + 0.25
+    while time.monotonic() < end:
+        link.send('HEARTBEAT', time.monotonic_ns())
+        time.sleep(0.005)
+    time.sleep(0.1)
+    rx = link.rx[mark:]
+    copies = [i for i, r in enumerate(rx) if r.name == 'EVENT' and r.f['kind'] == E['ESTOP']]
+    assert len(copies) == 3 and len({rx[i].f['event_id'] for i in copies}) == 1
+    assert len({rx[i].f['t_us'] for i in copies}) == 1
+    t_ev = rx[copies[0]].f['t_us']
+    echoes = [(i, r.f['mcu_tx_us']) for i, r in enumerate(rx) if r.name == 'TIME_ECHO']
+    for i, offset_ms in zip(copies, (0.0, 20.0, 60.0)):
+        before = [t for j, t in echoes if j < i]
+        after = [t for j, t in echoes if j > i]
+        lo = ((before[-1] - t_ev) % (1 << 32)) / 1e3 if before else -math.inf
+        hi = ((after[0] - t_ev) % (1 << 32)) / 1e3 if after else math.inf
+        lo = lo if lo < 2e6 else lo - (1 << 32) / 1e3            # an echo before the event
+        assert lo - 3.0 <= offset_ms <= hi + 3.0, (offset_ms, lo, hi)
 
 
 def test_damaged_frames_counted_and_survived(robot):
@@ -344,36 +361,46 @@ def test_random_garbage_survived(robot):
     assert link.result('ARM') == 'OK'
 
 
+def _wait_count(link, name, n, since, timeout=30.0):
+    """Wait (on the fact, not a sleep) until `n` frames `name` arrived after `since`."""
+    link.wait(lambda r: r.name == name and len(link.frames(name, since)) >= n, timeout, since=since)
+    return link.frames(name, since)
+
+
 def test_stream_rate_and_timestamps(robot):
     link = robot.link
     mark = link.mark()
     stream(link, 150, 7)
-    time.sleep(2.2)
-    imu = link.frames('IMU', mark)[5:]
-    pc_span = imu[-1].t - imu[0].t
-    assert len(imu) >= 300
+    imu = _wait_count(link, 'IMU', 305, mark)[5:]
     t = [r.f['t_us'] for r in imu]
     d = [(b - a) % (1 << 32) for a, b in zip(t, t[1:])]
     assert all(0 < x < 20000 for x in d)                           # strictly increasing stamps
     mean = sum(d) / len(d)
     assert abs(mean - 1e6 / 150) < 0.01 * 1e6 / 150                # 150 Hz on the MCU clock
     assert max(abs(x - 1e6 / 150) for x in d) < 1000               # sampled on a grid, < 1 ms jitter
-    span_us = sum(d)
-    assert abs(span_us / 1e6 - pc_span) < 0.05 * pc_span + 0.05    # MCU clock runs at PC speed
-    seqs = [r.seq for r in link.rx[mark:]]
+    assert round(sum(d) / (1e6 / 150)) == len(d)                   # not one sample missing
+    end = link.mark()
+    seqs = [r.seq for r in link.rx[mark:end]]
     assert all((b - a) % 256 == 1 for a, b in zip(seqs, seqs[1:]))  # no frame lost on a clean link
     aux, st = link.frames('IMU_AUX', mark), link.frames('STATUS', mark)
-    assert 15 <= len(aux) <= 25 and 15 <= len(st) <= 25            # 10 Hz each over ~2 s
+    span = ((t[-1] - t[0]) % (1 << 32)) / 1e6                      # MCU seconds covered
+    for slow in (aux, st):                                         # 10 Hz each, on the MCU clock
+        ts = [r.f['t_us'] for r in slow]
+        ds = [(b - a) % (1 << 32) for a, b in zip(ts, ts[1:])]
+        assert len(slow) >= 10 * span - 2 and all(90000 <= x <= 110000 for x in ds), ds
     az = sum(r.f['az'] for r in imu) / len(imu) / 100.0
     assert 9.0 < az < 10.6                                         # +1 g on z at rest (REP 145)
     assert link.result('SET_PARAM', P['IMU_RATE_HZ'], 100.0) == 'OK'
     mark = link.mark()
-    time.sleep(0.6)
-    t = [r.f['t_us'] for r in link.frames('IMU', mark)[2:]]
+    t = [r.f['t_us'] for r in _wait_count(link, 'IMU', 60, mark)[2:]]
     d = [(b - a) % (1 << 32) for a, b in zip(t, t[1:])]
     assert abs(sum(d) / len(d) - 10000) < 100
-    assert link.result('STREAM', 150, 0) == 'OK'                   # fields 0: periodic frames stop
-    time.sleep(0.1)
-    mark = link.mark()
+    ack = link.command('STREAM', 150, 0)           # fields 0: periodic frames stop
+    assert ack.f['result'] == R['OK']
     time.sleep(0.4)
-    assert not [r for r in link.rx[mark:] if r.name in ('IMU', 'IMU_AUX', 'STATUS')]
+    mark = link.mark()
+    pc = time.monotonic_ns()
+    link.send('HEARTBEAT', pc)                                     # the robot is still talking
+    link.wait(lambda r: r.name == 'TIME_ECHO' and r.f['pc_time_ns'] == pc, 5.0, since=mark)
+    after = link.rx[link.rx.index(ack) + 1:]
+    assert not [r for r in after if r.name in ('IMU', 'IMU_AUX', 'STATUS')]

@@ -7,6 +7,8 @@ entry points). The reel is the H-bridge input pin's PWM duty (timer 1, OC1A = D9
 motor's full-speed theta rate; the latch switch (D2) opens when the plant says the linkage
 reached theta0, and closes again on a re-dock; the battery divider is an ADC voltage.
 Simulation time is the AVR's cycle count / 16 MHz, paced to `speed` x real time by the shim.
+Python is called only when something happens (a sensor read burst, a register write, a change
+of the reel drive, a release or re-dock that is due): the per-byte and per-tick work is in C.
 """
 from __future__ import annotations
 
@@ -29,15 +31,12 @@ from ..jump_profile import JumpProfile
 from ..plant import JumpTimes, Plant
 from ..truth import JumpTruth, write_json
 from . import shim
+from .bno055 import ADDRESS as BNO_ADDRESS
 from .bno055 import Bno055Model
 
 MCU = 'atmega328p'
 F_CPU = 16_000_000
-TICK = 0.001                 # s of sim time between plant updates (and at each release)
-# ATmega328P data-space addresses of the pins and timer registers the plant looks at
-PORTB, PIND, TCCR1A, OCR1AL, OCR1BL = 0x25, 0x29, 0x80, 0x88, 0x8A
-COM1A1, COM1B1 = 0x80, 0x20
-IN1_BIT, IN2_BIT, NSLEEP_BIT = 1, 2, 0          # PB1 = D9, PB2 = D10, PB0 = D8
+# the reel drive is read by the shim from IN1 = OC1A (D9), IN2 = OC1B (D10), nSLEEP (D8)
 LATCH_PORT, LATCH_BIT = b'D', 2                 # D2 / INT0: LOW = latched
 LOOP_PORT, LOOP_BIT = b'B', 4                   # D12 toggles once per firmware main loop
 BATTERY_CHANNEL, BATTERY_DIVIDER = 0, 2
@@ -108,21 +107,22 @@ class FirmwareServer:
         self._requests: list[str] = []
         self._error: BaseException | None = None
         self._drive = 0.0
-        self._latched = True
-        self._pin_set = False
+        self._pending_truths: list[JumpTruth] = []
         self._redock_at = math.inf
         self._reported = 0
         self.t = 0.0
         self.lib = shim.load()
-        self.bno = Bno055Model(sample=lambda t: self.imu.sample(t, self.plant, 0),
-                               aux=lambda: self.imu.aux(0), set_range=self._set_range,
-                               t_now=lambda: self.lib.shim_cycle(self.h) / F_CPU)
         self._twi_cb = shim.TWI_CB(self._on_twi)       # keep references: C holds the pointers
         self._tick_cb = shim.TICK_CB(self._on_tick)
         self.h = self.lib.shim_new(config.elf.encode(), MCU.encode(), F_CPU, self._twi_cb,
                                    self._tick_cb)
         if not self.h:
             raise SimInputError(f'simavr could not load {config.elf}')
+        self.bno = Bno055Model(self.lib.shim_twi_regs(self.h).contents,
+                               sample=lambda t: self.imu.sample(t, self.plant, 0),
+                               aux=lambda: self.imu.aux(0), set_range=self._set_range,
+                               t_now=self.sim_time)
+        self.lib.shim_twi_address(self.h, BNO_ADDRESS)
         self.lib.shim_watch_loop_pin(self.h, LOOP_PORT, LOOP_BIT)
         self.transport = _Pty(self.lib.shim_pty_name(self.h).decode(), config.link)
         self.epoch_time_ns = time.time_ns()
@@ -151,17 +151,10 @@ class FirmwareServer:
             self._error = exc
         self._stop = True
 
-    def _pwm(self, com_bit: int, ocr: int, port_bit: int) -> float:
-        """Duty (0..1) of one timer-1 output pin: PWM when its COM bit is set, else the pin level."""
-        lib, h = self.lib, self.h
-        if lib.shim_read_io(h, TCCR1A) & com_bit:
-            return lib.shim_read_io(h, ocr) / 255.0
-        return 1.0 if lib.shim_read_io(h, PORTB) >> port_bit & 1 else 0.0
-
     def _tick(self, cycle: int) -> int:
+        """The reel drive changed, a release or re-dock is due, or a request came: update the plant."""
         lib, h, plant = self.lib, self.h, self.plant
         t = cycle / F_CPU
-        self.t = t
         with self._lock:
             requests, self._requests = self._requests, []
         if 'redock' in requests or t >= self._redock_at:
@@ -169,47 +162,40 @@ class FirmwareServer:
             if not plant.docked and not self._in_flight(t):
                 plant.redock(t)
                 self._drive = 0.0
-        awake = lib.shim_read_io(h, PORTB) >> NSLEEP_BIT & 1
-        drive = max(0.0, self._pwm(COM1A1, OCR1AL, IN1_BIT) - self._pwm(COM1B1, OCR1BL, IN2_BIT))
-        drive = drive if awake else 0.0
-        if not plant.docked:
-            drive = 0.0                          # reel free-wheels: nothing to wind after release
+        due = plant.release_due()
+        if due is not None and t >= due - 1e-6:
+            jump = plant.release(t)
+            self._drive = 0.0
+            self._pending_truths.append(self._truth(jump))
+            if self.config.auto_redock is not None:
+                self._redock_at = jump.t_landing + self.config.auto_redock
+        drive = lib.shim_reel_drive(h) / 1000.0 if plant.docked else 0.0   # free reel after release
         if drive != self._drive:
             if drive > 0:
                 plant.start_wind(t, drive * self.config.reel_max_speed, drive)
             else:
                 plant.stop_wind(t)
             self._drive = drive
-        due = plant.release_due()
-        if due is not None and t >= due - 1e-6:
-            plant.release(t)
-            self._drive = 0.0
-        latched = plant.docked
-        pin = lib.shim_read_io(h, PIND) >> LATCH_BIT & 1
-        if latched != self._latched or not self._pin_set or pin != (0 if latched else 1):
-            # re-asserted when the firmware's PORTD write (pull-up) overrode the switch
-            lib.shim_set_pin(h, LATCH_PORT, LATCH_BIT, 0 if latched else 1)
-            self._latched, self._pin_set = latched, True
+        lib.shim_hold_pin(h, LATCH_PORT, LATCH_BIT, 0 if plant.docked else 1)
         mv = self.config.battery_mv - (150 if plant.winding else 0)
         lib.shim_set_adc_mv(h, BATTERY_CHANNEL, int(mv / BATTERY_DIVIDER))
-        self._collect_truths(t)
-        nxt = t + TICK
-        due = plant.release_due()
-        if due is not None:
-            nxt = min(nxt, max(due, t + 1e-6))
-        return int(math.ceil(nxt * F_CPU))
+        nxt = min(plant.release_due() or math.inf, self._redock_at)
+        return int(math.ceil(nxt * F_CPU)) if math.isfinite(nxt) else 0
 
     def _in_flight(self, t: float) -> bool:
         return bool(self.plant.jumps) and t < self.plant.jumps[-1].t_landing
 
-    def _collect_truths(self, t: float) -> None:
-        jumps = self.plant.jumps
-        while len(self.truths) < len(jumps) and t >= jumps[len(self.truths)].t_landing:
-            truth = self._truth(jumps[len(self.truths)])
-            with self._lock:
-                self.truths.append(truth)
-            if self.config.auto_redock is not None:
-                self._redock_at = t + self.config.auto_redock
+    def sim_time(self) -> float:
+        """Simulated time now (s); read from any thread."""
+        return self.lib.shim_cycle(self.h) / F_CPU
+
+    def _collect_truths(self) -> None:
+        """Jumps whose landing time has passed become truths (main thread)."""
+        t = self.sim_time()
+        self.t = t
+        with self._lock:
+            while self._pending_truths and t >= self._pending_truths[0].t_landing:
+                self.truths.append(self._pending_truths.pop(0))
 
     def _truth(self, jump: JumpTimes) -> JumpTruth:
         p = jump.profile
@@ -231,6 +217,7 @@ class FirmwareServer:
             return
         with self._lock:
             self._requests.append(command)
+        self.lib.shim_request(self.h)
 
     def stop(self) -> None:
         self._stop = True
@@ -265,13 +252,14 @@ class FirmwareServer:
     def run(self, duration: float | None = None) -> None:
         """Run the firmware until stop() / 'quit' / `duration` s of simulation time."""
         self.epoch_time_ns = time.time_ns()
-        if self.lib.shim_start(self.h, float(self.config.speed), 0) != 0:
+        if self.lib.shim_start(self.h, float(self.config.speed), 1) != 0:
             raise SimInputError('cannot start the simulation thread')
         stdin_open = self.config.stdin_commands
         buf = b''
         last_write = 0.0
         try:
             while not self._stop:
+                self.t = self.sim_time()
                 if duration is not None and self.t >= duration:
                     break
                 if not self.lib.shim_running(self.h):
@@ -294,6 +282,7 @@ class FirmwareServer:
                         word = line.decode(errors='replace').strip()
                         if word:
                             self.request(word)
+                self._collect_truths()
                 self._report_new()
                 if time.monotonic() - last_write > self.config.truth_every:
                     self.write_truth()
@@ -301,6 +290,7 @@ class FirmwareServer:
         finally:
             self._stop = True
             self.lib.shim_stop(self.h)
+            self._collect_truths()
             self._report_new()
             self.write_truth()
         if self._error is not None:

@@ -1,8 +1,12 @@
 /* shim.c -- host side of "firmware in the loop": runs a firmware ELF in simavr (libsimavr 1.6)
  * and exposes it to Python through ctypes (clover_sim.avr.shim).
  *
- * UART0 goes to a fresh pty (simavr's uart_pty part; its name is reported, the shared
- * /tmp/simavr-uart0 symlink is not used). TWI (I2C) bus events are forwarded to a Python
+ * UART0 goes to a fresh pty owned by this shim. simavr 1.6's uart_pty part was tried first and
+ * dropped: its thread raises UART IRQs from outside the simulation thread (no lock in 1.6), and
+ * a 3 kB burst from the PC left the AVR's receiver dead; it also shares one /tmp/simavr-uart0
+ * symlink between runs and loses bytes sent before the pty is opened. Here the pty is polled on
+ * the simulation thread every 0.1 ms of simulated time, bytes go into the UART while it raises
+ * XON, and the slave end stays open so nothing is lost before the PC opens it. TWI (I2C) bus events are forwarded to a Python
  * callback (the BNO055 register model). A periodic "tick" callback, called from the simulation
  * thread at cycles it chooses, reads the motor PWM and drives the latch pin and ADC: every pin
  * access happens on the simulation thread. The loop is paced to real time (or any speed > 0;
@@ -23,20 +27,44 @@
 #include "avr_ioport.h"
 #include "avr_twi.h"
 #include "avr_adc.h"
-#include "uart_pty.h"
+#include "avr_uart.h"
+#include <errno.h>
+#include <fcntl.h>
+#include <pty.h>
+#include <termios.h>
 
-enum { TWI_START = 0, TWI_WRITE = 1, TWI_READ = 2, TWI_STOP = 3 };
+enum { TWI_SAMPLE = 0, TWI_WRITE = 1 };
 
-typedef int (*twi_cb_t)(int kind, int byte);            /* ack (0/1) or the byte read */
-typedef uint64_t (*tick_cb_t)(uint64_t cycle);          /* returns the next tick cycle */
+/* TWI: kind SAMPLE (a read burst starts at register `value` of page 0: refresh the image) or
+ * WRITE (value = page << 16 | reg << 8 | byte, already stored). Returns nothing useful. */
+typedef int (*twi_cb_t)(int kind, int value);
+/* Plant: called when the reel drive changes, at the cycle it last asked for, or on a request;
+ * returns the next cycle it must be called at (0: only on changes). */
+typedef uint64_t (*tick_cb_t)(uint64_t cycle);
 
 typedef struct shim_t {
 	avr_t *avr;
-	uart_pty_t pty;
+	int pty_master, pty_slave;
+	char pty_name[64];
+	avr_irq_t *uart_in;
+	int xon;
+	uint8_t rx[4096];
+	int rx_len, rx_pos;
+	uint8_t tx[16384];
+	int tx_len;
+	uint64_t tx_dropped;
 	avr_irq_t *twi_irq;
 	twi_cb_t twi_cb;
 	tick_cb_t tick_cb;
-	uint8_t twi_selected;
+	uint8_t twi_addr, twi_selected, twi_first_write;
+	uint8_t regs[2][128];          /* the slave's register image, page 0 and 1 */
+	uint8_t page, ptr;
+	uint64_t twi_transactions;
+	/* plant coupling */
+	volatile int request;          /* set from any thread: call tick_cb soon */
+	int drive_q;                   /* last reel drive seen, 1/1000 */
+	char hold_port;
+	int hold_bit, hold_level;      /* an input pin held by the plant (the latch switch) */
 	pthread_t thread;
 	volatile int stop, running, state;
 	double speed;
@@ -53,33 +81,108 @@ static double now_s(void) {
 	return ts.tv_sec + ts.tv_nsec * 1e-9;
 }
 
+static void uart_out_hook(struct avr_irq_t *irq, uint32_t value, void *param) {
+	shim_t *s = (shim_t *)param;
+	if (s->tx_len < (int)sizeof s->tx) s->tx[s->tx_len++] = (uint8_t)value;
+	else s->tx_dropped++;
+}
+
+static void uart_feed(shim_t *s) {
+	while (s->xon && s->rx_pos < s->rx_len) avr_raise_irq(s->uart_in, s->rx[s->rx_pos++]);
+}
+
+static void uart_xon_hook(struct avr_irq_t *irq, uint32_t value, void *param) {
+	shim_t *s = (shim_t *)param;
+	s->xon = 1;
+	uart_feed(s);
+}
+
+static void uart_xoff_hook(struct avr_irq_t *irq, uint32_t value, void *param) {
+	((shim_t *)param)->xon = 0;
+}
+
+/* Move bytes between the pty and the UART (simulation thread only). */
+static void uart_poll(shim_t *s) {
+	if (s->rx_pos >= s->rx_len) {
+		ssize_t n = read(s->pty_master, s->rx, sizeof s->rx);
+		s->rx_pos = 0;
+		s->rx_len = n > 0 ? (int)n : 0;
+	}
+	uart_feed(s);
+	if (s->tx_len) {
+		ssize_t n = write(s->pty_master, s->tx, s->tx_len);
+		if (n > 0) {
+			memmove(s->tx, s->tx + n, s->tx_len - n);
+			s->tx_len -= n;
+		}
+	}
+}
+
+static int uart_open(shim_t *s) {
+	if (openpty(&s->pty_master, &s->pty_slave, s->pty_name, NULL, NULL) < 0) {
+		fprintf(stderr, "shim: cannot create a pty: %s\n", strerror(errno));
+		return -1;
+	}
+	struct termios tio;
+	tcgetattr(s->pty_slave, &tio);
+	cfmakeraw(&tio);
+	tcsetattr(s->pty_slave, TCSANOW, &tio);
+	fcntl(s->pty_master, F_SETFL, fcntl(s->pty_master, F_GETFL) | O_NONBLOCK);
+	uint32_t f = 0;                                   /* no stdio dump of the binary stream */
+	avr_ioctl(s->avr, AVR_IOCTL_UART_GET_FLAGS('0'), &f);
+	f &= ~AVR_UART_FLAG_STDIO;
+	avr_ioctl(s->avr, AVR_IOCTL_UART_SET_FLAGS('0'), &f);
+	s->uart_in = avr_io_getirq(s->avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_INPUT);
+	avr_irq_register_notify(avr_io_getirq(s->avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUTPUT),
+	                        uart_out_hook, s);
+	avr_irq_register_notify(avr_io_getirq(s->avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XON),
+	                        uart_xon_hook, s);
+	avr_irq_register_notify(avr_io_getirq(s->avr, AVR_IOCTL_UART_GETIRQ('0'), UART_IRQ_OUT_XOFF),
+	                        uart_xoff_hook, s);
+	s->xon = 1;
+	return 0;
+}
+
+static void twi_reply(shim_t *s, uint8_t cond, uint8_t data) {
+	avr_raise_irq(s->twi_irq + TWI_IRQ_INPUT, avr_twi_irq_msg(cond, s->twi_selected, data));
+}
+
+/* A register-mapped I2C slave with auto-increment (the BNO055's protocol): first written byte
+ * of a transaction = register pointer, further bytes are writes; reads return the image. */
 static void twi_hook(struct avr_irq_t *irq, uint32_t value, void *param) {
 	shim_t *s = (shim_t *)param;
 	avr_twi_msg_irq_t v;
 	v.u.v = value;
-	if (v.u.twi.msg & TWI_COND_STOP) {
-		if (s->twi_selected) s->twi_cb(TWI_STOP, 0);
-		s->twi_selected = 0;
-	}
+	if (v.u.twi.msg & TWI_COND_STOP) s->twi_selected = 0;
 	if (v.u.twi.msg & TWI_COND_START) {
 		s->twi_selected = 0;
-		if (s->twi_cb(TWI_START, v.u.twi.addr)) {
+		if ((v.u.twi.addr >> 1) == s->twi_addr) {
 			s->twi_selected = v.u.twi.addr;
-			avr_raise_irq(s->twi_irq + TWI_IRQ_INPUT,
-			              avr_twi_irq_msg(TWI_COND_ACK, s->twi_selected, 1));
+			s->twi_first_write = !(v.u.twi.addr & 1);
+			s->twi_transactions++;
+			if (v.u.twi.addr & 1 && s->page == 0 && s->twi_cb) s->twi_cb(TWI_SAMPLE, s->ptr);
+			twi_reply(s, TWI_COND_ACK, 1);
 		}
 	}
-	if (s->twi_selected) {
-		if (v.u.twi.msg & TWI_COND_WRITE) {
-			int ack = s->twi_cb(TWI_WRITE, v.u.twi.data);
-			avr_raise_irq(s->twi_irq + TWI_IRQ_INPUT,
-			              avr_twi_irq_msg(TWI_COND_ACK, s->twi_selected, ack ? 1 : 0));
+	if (!s->twi_selected) return;
+	if (v.u.twi.msg & TWI_COND_WRITE) {
+		uint8_t b = v.u.twi.data;
+		if (s->twi_first_write) {
+			s->ptr = b & 0x7F;
+			s->twi_first_write = 0;
+		} else {
+			if (s->ptr == 0x07) s->page = b & 1;             /* PAGE_ID, on both pages */
+			s->regs[s->page][s->ptr] = b;
+			if (s->ptr == 0x07) s->regs[0][0x07] = s->regs[1][0x07] = s->page;
+			if (s->twi_cb) s->twi_cb(TWI_WRITE, (s->page << 16) | (s->ptr << 8) | b);
+			s->ptr = (s->ptr + 1) & 0x7F;
 		}
-		if (v.u.twi.msg & TWI_COND_READ) {
-			int data = s->twi_cb(TWI_READ, 0);
-			avr_raise_irq(s->twi_irq + TWI_IRQ_INPUT,
-			              avr_twi_irq_msg(TWI_COND_READ, s->twi_selected, (uint8_t)data));
-		}
+		twi_reply(s, TWI_COND_ACK, 1);
+	}
+	if (v.u.twi.msg & TWI_COND_READ) {
+		uint8_t b = s->regs[s->page][s->ptr];
+		s->ptr = (s->ptr + 1) & 0x7F;
+		twi_reply(s, TWI_COND_READ, b);
 	}
 }
 
@@ -137,8 +240,10 @@ static shim_t *shim_new_quiet(const char *elf, const char *mcu, uint32_t freq, t
 	s->tick_cb = tick_cb;
 	s->speed = 1.0;
 	s->loop_port = -1;
-	uart_pty_init(avr, &s->pty);
-	uart_pty_connect(&s->pty, '0');
+	if (uart_open(s) != 0) {
+		free(s);
+		return NULL;
+	}
 	static const char *names[2] = {"twi.in", "twi.out"};
 	s->twi_irq = avr_alloc_irq(&avr->irq_pool, 0, 2, names);
 	avr_irq_register_notify(s->twi_irq + TWI_IRQ_OUTPUT, twi_hook, s);
@@ -150,7 +255,36 @@ static shim_t *shim_new_quiet(const char *elf, const char *mcu, uint32_t freq, t
 }
 
 /* The pty slave the PC opens (e.g. /dev/pts/7). */
-const char *shim_pty_name(shim_t *s) { return s->pty.port[0].slavename; }
+const char *shim_pty_name(shim_t *s) { return s->pty_name; }
+
+uint64_t shim_tx_dropped(shim_t *s) { return s->tx_dropped; }
+
+/* The I2C slave's register image (2 x 128 bytes) and its 7-bit address. */
+uint8_t *shim_twi_regs(shim_t *s) { return &s->regs[0][0]; }
+void shim_twi_address(shim_t *s, int addr) { s->twi_addr = addr; }
+uint64_t shim_twi_transactions(shim_t *s) { return s->twi_transactions; }
+
+/* Ask for a tick_cb call at the next poll (any thread). */
+void shim_request(shim_t *s) { s->request = 1; }
+
+/* Hold an input pin at a level the firmware cannot override (a switch to GND / open). */
+void shim_hold_pin(shim_t *s, char port, int bit, int level) {
+	s->hold_port = port;
+	s->hold_bit = bit;
+	s->hold_level = level;
+	avr_raise_irq(avr_io_getirq(s->avr, AVR_IOCTL_IOPORT_GETIRQ(port), bit), level ? 1 : 0);
+}
+
+/* Reel drive (1/1000) of the DRV8833 inputs IN1 = OC1A (PB1), IN2 = OC1B (PB2), nSLEEP = PB0:
+ * a PWM pin's duty is OCR1x / 255 while its COM bit is set, else the pin's level. */
+int shim_reel_drive(shim_t *s) {
+	uint8_t *d = s->avr->data;
+	uint8_t tccr1a = d[0x80], portb = d[0x25];
+	int in1 = (tccr1a & 0x80) ? d[0x88] * 1000 / 255 : ((portb >> 1) & 1) * 1000;
+	int in2 = (tccr1a & 0x20) ? d[0x8A] * 1000 / 255 : ((portb >> 2) & 1) * 1000;
+	if (!(portb & 1)) return 0;
+	return in1 > in2 ? in1 - in2 : 0;
+}
 
 void shim_watch_loop_pin(shim_t *s, char port, int bit) {
 	avr_irq_register_notify(avr_io_getirq(s->avr, AVR_IOCTL_IOPORT_GETIRQ(port), bit),
@@ -178,10 +312,28 @@ void shim_set_adc_mv(shim_t *s, int channel, uint32_t mv) {
 	avr_raise_irq(avr_io_getirq(s->avr, AVR_IOCTL_ADC_GETIRQ, ADC_IRQ_ADC0 + channel), mv);
 }
 
+static void plant_poll(shim_t *s) {
+	avr_t *avr = s->avr;
+	if (s->hold_port) {
+		avr_ioport_state_t st;
+		if (avr_ioctl(avr, AVR_IOCTL_IOPORT_GETSTATE(s->hold_port), &st) == 0
+		    && (((st.pin >> s->hold_bit) & 1) != (s->hold_level ? 1 : 0)))
+			avr_raise_irq(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ(s->hold_port), s->hold_bit),
+			              s->hold_level ? 1 : 0);
+	}
+	int drive = shim_reel_drive(s);
+	int due = s->next_tick && avr->cycle >= s->next_tick;
+	if (s->tick_cb && (drive != s->drive_q || due || s->request)) {
+		s->drive_q = drive;
+		s->request = 0;
+		s->next_tick = s->tick_cb(avr->cycle);
+	}
+}
+
 static void *run_thread(void *arg) {
 	shim_t *s = (shim_t *)arg;
 	avr_t *avr = s->avr;
-	const uint64_t pace_step = avr->frequency / 2000;   /* check the wall clock every 0.5 ms */
+	const uint64_t pace_step = avr->frequency / 10000;  /* pty and wall clock every 0.1 ms */
 	double wall0 = now_s();
 	uint64_t cycle0 = avr->cycle;
 	s->next_pace = cycle0 + pace_step;
@@ -191,9 +343,10 @@ static void *run_thread(void *arg) {
 			s->state = st;
 			break;
 		}
-		if (avr->cycle >= s->next_tick && s->tick_cb) s->next_tick = s->tick_cb(avr->cycle);
 		if (avr->cycle >= s->next_pace) {
 			s->next_pace = avr->cycle + pace_step;
+			uart_poll(s);
+			plant_poll(s);
 			if (s->speed > 0) {
 				double target = wall0 + (double)(avr->cycle - cycle0) / avr->frequency / s->speed;
 				double ahead = target - now_s();
@@ -211,7 +364,7 @@ static void *run_thread(void *arg) {
 /* Start the simulation thread; speed = simulated seconds per wall second (<= 0: unpaced). */
 int shim_start(shim_t *s, double speed, uint64_t first_tick) {
 	s->speed = speed;
-	s->next_tick = first_tick;
+	s->next_tick = first_tick ? first_tick : 1;
 	s->stop = 0;
 	s->running = 1;
 	return pthread_create(&s->thread, NULL, run_thread, s);

@@ -16,9 +16,9 @@ from pathlib import Path
 from ..errors import SimInputError
 
 SOURCE = Path(__file__).with_name('shim.c')
-DEBIAN_PACKAGES = ('gcc', 'pkg-config', 'simavr', 'libsimavr-dev', 'libsimavrparts1', 'libelf-dev')
+DEBIAN_PACKAGES = ('gcc', 'pkg-config', 'libsimavr-dev', 'libelf-dev')
 
-TWI_START, TWI_WRITE, TWI_READ, TWI_STOP = 0, 1, 2, 3
+TWI_SAMPLE, TWI_WRITE = 0, 1
 TWI_CB = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_int, ctypes.c_int)
 TICK_CB = ctypes.CFUNCTYPE(ctypes.c_uint64, ctypes.c_uint64)
 
@@ -38,7 +38,7 @@ def build(dest: Path | None = None) -> Path:
     if missing:
         raise SimInputError(f'cannot build the simavr shim: {", ".join(missing)} not found; install '
                             f'the Debian packages {" ".join(DEBIAN_PACKAGES)}')
-    flags = subprocess.run(['pkg-config', '--cflags', '--libs', 'simavr', 'simavrparts'],
+    flags = subprocess.run(['pkg-config', '--cflags', '--libs', 'simavr'],
                            capture_output=True, text=True)
     if flags.returncode != 0:
         raise SimInputError('cannot build the simavr shim: pkg-config knows no simavr '
@@ -47,7 +47,7 @@ def build(dest: Path | None = None) -> Path:
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + f'.{os.getpid()}.tmp')
     cmd = ['gcc', '-O2', '-fPIC', '-shared', '-o', str(tmp), str(SOURCE),
-           *flags.stdout.split(), '-lelf', '-lpthread']
+           *flags.stdout.split(), '-lelf', '-lutil', '-lpthread']
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise SimInputError(f'building the simavr shim failed:\n{proc.stderr.strip()}')
@@ -63,9 +63,16 @@ def load(path: Path | None = None) -> ctypes.CDLL:
     sig = {
         'shim_new': (p, [ctypes.c_char_p, ctypes.c_char_p, ctypes.c_uint32, TWI_CB, TICK_CB]),
         'shim_pty_name': (ctypes.c_char_p, [p]),
+        'shim_tx_dropped': (ctypes.c_uint64, [p]),
         'shim_watch_loop_pin': (None, [p, ctypes.c_char, ctypes.c_int]),
         'shim_loop_stats': (None, [p, u64p, u64p, u64p]),
         'shim_loop_reset': (None, [p]),
+        'shim_twi_regs': (ctypes.POINTER(ctypes.c_uint8 * 256), [p]),
+        'shim_twi_address': (None, [p, ctypes.c_int]),
+        'shim_twi_transactions': (ctypes.c_uint64, [p]),
+        'shim_request': (None, [p]),
+        'shim_hold_pin': (None, [p, ctypes.c_char, ctypes.c_int, ctypes.c_int]),
+        'shim_reel_drive': (ctypes.c_int, [p]),
         'shim_cycle': (ctypes.c_uint64, [p]),
         'shim_frequency': (ctypes.c_uint32, [p]),
         'shim_read_io': (ctypes.c_int, [p, ctypes.c_int]),
