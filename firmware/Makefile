@@ -1,6 +1,7 @@
 # CLOVER firmware: ATmega328P @ 16 MHz with Debian's arduino-core-avr and gcc-avr (no IDE).
 #   make            -> build/clover.elf, build/clover.hex, size check (<= 75 % flash and RAM)
 #   make flash PORT=/dev/ttyUSB0   (Arduino Nano/Pro Mini bootloader, avrdude -c arduino)
+#   make PROTOCOL=1 BUILD=build/v1   -> a protocol-1 build (CRC-16 framing) for older PCs
 #   make clean
 MCU      ?= atmega328p
 F_CPU    ?= 16000000L
@@ -24,7 +25,7 @@ SIZE = avr-size
 
 DEFS  = -mmcu=$(MCU) -DF_CPU=$(F_CPU) -DARDUINO=10807 -DARDUINO_AVR_NANO -DARDUINO_ARCH_AVR \
         -DDECIMAL_DIG=__DECIMAL_DIG__ -DSERIAL_TX_BUFFER_SIZE=128 -DSERIAL_RX_BUFFER_SIZE=64 \
-        $(EXTRA_DEFS)
+        $(if $(PROTOCOL),-DPROTOCOL_VERSION=$(PROTOCOL)) $(EXTRA_DEFS)
 INC   = -Isrc -I$(CORE) -I$(VARIANT) -I$(WIRE) -I$(WIRE)/utility -I$(EEPROM_LIB)
 OPT   = -Os -g -ffunction-sections -fdata-sections -flto -fno-fat-lto-objects
 WARN  = -Wall -Wextra
@@ -51,7 +52,7 @@ vpath %.S $(CORE)
 .PHONY: all clean size flash
 all: $(BUILD)/clover.hex size
 
-$(BUILD)/app/%.o: src/%.cpp src/*.h | $(BUILD)/app
+$(BUILD)/app/%.o: src/%.cpp src/*.h Makefile | $(BUILD)/app
 	$(CXX) $(CXXFLAGS) -c $< -o $@
 $(BUILD)/core/%.o: %.c | $(BUILD)/core
 	$(CC) $(CFLAGS) -w -c $< -o $@

@@ -73,7 +73,7 @@ uint8_t dedup_count = 0, dedup_head = 0;
 // Frame and send; a periodic frame that does not fit the UART buffer is dropped and counted
 // (its sequence number is used, so the PC sees the gap); any other frame waits for room.
 void send(uint8_t type, const uint8_t *payload, uint8_t len, bool periodic = false,
-          uint8_t framing = 2) {
+          uint8_t framing = NATIVE_FRAMING) {
   uint8_t body[MAX_BODY], enc[MAX_ENCODED + 1];
   body[0] = type;
   body[1] = tx_seq++;
@@ -408,7 +408,7 @@ void handle_command(const RxFrame &f, uint32_t now) {
 void handle(const RxFrame &f, uint32_t t_rx) {
   last_rx_us = t_rx;                           // any valid frame feeds the watchdog
   if (f.type == MT_HELLO) {
-    version_ok = f.framing == 2 && f.payload[0] == PROTOCOL_VERSION;
+    version_ok = f.framing == NATIVE_FRAMING && f.payload[0] == PROTOCOL_VERSION;
     send_hello_reply(f.framing);
   } else if (f.type == MT_HEARTBEAT) {
     uint8_t p[16];

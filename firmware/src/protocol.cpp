@@ -101,11 +101,14 @@ bool Deframer::decode(RxFrame &frame) {
   if (len < HEADER_LEN + CRC_LEN_V1) { stats.bad_lengths++; return false; }
   uint8_t type = body_[0];
   int8_t plen = payload_len(type);
-  if ((type == MT_HELLO || type == MT_HELLO_REPLY) && len == HEADER_LEN + plen + CRC_LEN_V1) {
+  if (PROTOCOL_VERSION == 1 ||
+      ((type == MT_HELLO || type == MT_HELLO_REPLY) && len == HEADER_LEN + plen + CRC_LEN_V1)) {
     if (crc16_ccitt_false(body_, len - CRC_LEN_V1) != get_u16(body_ + len - CRC_LEN_V1)) {
       stats.crc_errors++;
       return false;
     }
+    if (plen < 0) { stats.unknown_types++; return false; }
+    if (len != HEADER_LEN + plen + CRC_LEN_V1) { stats.bad_lengths++; return false; }
     frame.framing = 1;
   } else {
     if (len < HEADER_LEN + CRC_LEN) { stats.bad_lengths++; return false; }

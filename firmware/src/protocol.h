@@ -5,7 +5,12 @@
 #include <stdint.h>
 #include <stddef.h>
 
+// The protocol this firmware speaks. 2 is the protocol; `make PROTOCOL=1` builds a protocol-1
+// firmware (CRC-16 on every frame) for PCs that do not speak 2 yet.
+#ifndef PROTOCOL_VERSION
 #define PROTOCOL_VERSION 2
+#endif
+#define NATIVE_FRAMING (PROTOCOL_VERSION == 1 ? 1 : 2)
 #define FW_MAJOR 1
 #define FW_MINOR 0
 #define FW_PATCH 0
@@ -32,8 +37,12 @@ enum ParamId : uint8_t { P_IMU_RATE_HZ = 1, P_ACCEL_RANGE_G = 2, P_WATCHDOG_MS =
 #define CRC_LEN 4
 #define CRC_LEN_V1 2
 #define MAX_PAYLOAD 31                               // STATUS
-#define MAX_BODY (HEADER_LEN + MAX_PAYLOAD + CRC_LEN)  // 37
-#define MAX_ENCODED (MAX_BODY + 1)                   // 38: COBS adds one byte below 254
+#if PROTOCOL_VERSION == 1
+#define MAX_BODY (HEADER_LEN + MAX_PAYLOAD + CRC_LEN_V1)  // 35
+#else
+#define MAX_BODY (HEADER_LEN + MAX_PAYLOAD + CRC_LEN)     // 37
+#endif
+#define MAX_ENCODED (MAX_BODY + 1)                      // COBS adds one byte below 254
 
 // Fixed payload length of a message type, or -1 if the type is unknown.
 int8_t payload_len(uint8_t type);

@@ -29,6 +29,8 @@ def register(subparsers) -> None:
     target.add_argument('--port', help='the robot serial port or pyserial URL (e.g. /dev/rfcomm0)')
     p.add_argument('--params', metavar='FILE',
                    help='ROS parameters file for all nodes (default: config/sim.yaml or demonstrator.yaml)')
+    p.add_argument('--firmware', metavar='ELF',
+                   help='with --sim: run this AVR firmware in simavr as the robot (make -C firmware)')
     p.add_argument('--record', metavar='DIR', help='record every topic to DIR/clover-<time>.mcap')
     p.add_argument('--run-dir', metavar='DIR', default=None,
                    help='where the sim pty link lives (default: a temporary directory)')
@@ -48,12 +50,17 @@ def build_commands(args, run_dir: Path) -> list[ChildSpec]:
     params = Path(args.params) if args.params else config_path('sim.yaml' if args.sim else 'demonstrator.yaml')
     if not params.is_file():
         raise InputError(f'parameters file {params} not found')
+    if getattr(args, 'firmware', None) and not args.sim:
+        raise InputError('--firmware needs --sim (it replaces the Python virtual robot)')
+    if getattr(args, 'firmware', None) and not Path(args.firmware).is_file():
+        raise InputError(f'firmware {args.firmware} not found (build it: make -C firmware)')
     py = sys.executable
     ros = ['--ros-args', '--params-file', str(params)]
     commands = []
     if args.sim:
         link = run_dir / 'clover-pty'
-        commands.append(ChildSpec('sim', [py, '-m', 'clover_sim.node', *ros, '-p', f'link:={link}'], link))
+        fw = ['-p', f'firmware:={Path(args.firmware).resolve()}'] if getattr(args, 'firmware', None) else []
+        commands.append(ChildSpec('sim', [py, '-m', 'clover_sim.node', *ros, '-p', f'link:={link}', *fw], link))
         port = str(link)
     else:
         port = args.port

@@ -26,7 +26,7 @@ PARAMETERS = {
     'watchdog_ms': 300.0, 'reel_max_speed': 1.0, 'seed': 0, 'drop_rate': 0.0, 'flip_rate': 0.0,
     'fault_direction': 'tx', 'latency': 0.0, 'burst': 0, 'link_drop_after': 0.0,
     'link_drop_count': 1, 'link_down': 0.5, 'reboot_after': 0.0, 'auto_redock': -1.0,
-    'truth_json': '', 'speed': 1.0, 'tx_log': False,
+    'truth_json': '', 'speed': 1.0, 'tx_log': False, 'firmware': '',
 }
 
 
@@ -50,7 +50,7 @@ class SimNode(Node):
             reboot_after=values['reboot_after'] or None,
             auto_redock=values['auto_redock'] if values['auto_redock'] >= 0 else None,
             truth_json=values['truth_json'] or None, fast=False, speed=values['speed'],
-            exit_on_stdin_eof=False, tx_log=values['tx_log'])
+            exit_on_stdin_eof=False, tx_log=values['tx_log'], firmware=values['firmware'] or None)
         self.truth_pub = self.create_publisher(DiagnosticStatus, names.SIM_TRUTH, qos.EVENTS)
         self.server = sim_cli.build(args, on_truth=self._publish_truth,
                                     log=lambda text: self.get_logger().info(text))
@@ -66,15 +66,15 @@ class SimNode(Node):
         self.truth_pub.publish(status)
 
     def _redock(self, request, response):
-        fw = self.server.fw
-        if fw.plant.docked:
+        plant = self.server.plant if hasattr(self.server, 'plant') else self.server.fw.plant
+        if plant.docked:
             response.success, response.message = False, 'already docked'
             return response
         self.server.request('redock')
         deadline = time.monotonic() + 1.0
-        while time.monotonic() < deadline and not fw.plant.docked:
+        while time.monotonic() < deadline and not plant.docked:
             time.sleep(0.005)
-        response.success = fw.plant.docked
+        response.success = plant.docked
         response.message = 'redocked' if response.success else 'not landed yet'
         return response
 

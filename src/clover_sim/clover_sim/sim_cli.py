@@ -74,10 +74,11 @@ def _overrides(items) -> dict:
     return dict(parse_assignment(text) for text in items)
 
 
-# options the firmware-in-the-loop robot cannot honour (its MCU clock, watchdog and link are real)
+# options the firmware-in-the-loop robot cannot honour: link faults are the Python robot's ...
 FIRMWARE_UNSUPPORTED = {'socket': None, 'drop_rate': 0.0, 'flip_rate': 0.0, 'latency': 0.0,
-                        'burst': 0, 'link_drop_after': None, 'reboot_after': None,
-                        'clock_offset': 0.0, 'clock_drift_ppm': 0.0, 'watchdog_ms': 300.0}
+                        'burst': 0, 'link_drop_after': None, 'reboot_after': None}
+# ... and the MCU model's settings are the firmware's own (its micros() clock, its watchdog)
+FIRMWARE_OWN = {'clock_offset': 0.0, 'clock_drift_ppm': 0.0, 'watchdog_ms': 300.0}
 
 
 def build(args, on_truth=None, log=None):
@@ -117,12 +118,18 @@ def build(args, on_truth=None, log=None):
 def _build_firmware(args, speed, profile, imu, on_truth, log):
     """The firmware-in-the-loop server; refuses options only the Python robot implements."""
     from .avr.server import FilConfig, FirmwareServer
-    bad = [name for name, default in FIRMWARE_UNSUPPORTED.items()
-           if getattr(args, name, default) not in (default, None) and getattr(args, name) != default]
+    def changed(table):
+        return [name for name, default in table.items()
+                if getattr(args, name, default) not in (default, None)]
+    bad = changed(FIRMWARE_UNSUPPORTED)
     if bad:
         raise SimInputError('--firmware does not support --' + ', --'.join(b.replace('_', '-') for b in bad)
-                            + ' (the firmware sets its own clock and watchdog; link faults are the '
-                            'Python robot\'s)')
+                            + ' (link faults are the Python virtual robot\'s)')
+    own = changed(FIRMWARE_OWN)
+    if own:
+        (log or (lambda text: print(text, file=sys.stderr, flush=True)))(
+            'sim: --firmware: not applied: --' + ', --'.join(o.replace('_', '-') for o in own)
+            + " (the firmware's own micros() clock and watchdog)")
     if args.auto_redock is not None and args.auto_redock < 0:
         raise SimInputError('--auto-redock must be >= 0 s')
     cfg = FilConfig(elf=args.firmware, speed=speed, reel_max_speed=args.reel_max_speed,
