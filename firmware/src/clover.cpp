@@ -6,6 +6,7 @@
 // latched here, on the robot, so a dead PC or link can never leave the reel running.
 // Reference behaviour: src/clover_sim/clover_sim/firmware.py (the virtual robot).
 #include <Arduino.h>
+#include <avr/sleep.h>
 #include <EEPROM.h>
 #include <Wire.h>
 #include <math.h>
@@ -27,7 +28,8 @@ const int16_t LANDING_AZ = 1961;             // 2 g: the landing impact
 const uint32_t MIN_FLIGHT_US = 100000UL;     // ignore take-off ringing before looking for impact
 const uint32_t TAKEOFF_TIMEOUT_US = 1000000UL, FLIGHT_TIMEOUT_US = 5000000UL;
 const uint32_t REDOCK_DEBOUNCE_US = 50000UL;
-const uint8_t LOOP_PIN_MASK = _BV(4);        // PB4 = D12: toggles once per main loop (bench, scope)
+const uint8_t LOOP_PIN_MASK = _BV(4);        // PB4 = D12: high while the main loop works (bench, scope)
+const uint32_t SLEEP_MIN_US = 1500;          // idle-sleep only when the next IMU sample is further off
 
 // ---- state -----------------------------------------------------------------------------------
 Deframer rx;
@@ -508,8 +510,19 @@ void setup() {
   event(EV_BOOT, now, 0);
 }
 
+// Idle sleep until the next interrupt (UART byte, timer 0 tick every 1.024 ms, latch edge) when
+// no IMU sample is due within SLEEP_MIN_US: saves power on the robot, and simavr skips the idle
+// cycles. Close to a sample the loop spins, so the sampling jitter stays at one loop pass.
+void idle(uint32_t now) {
+  if ((int32_t)(next_imu_us - now) < (int32_t)SLEEP_MIN_US || Serial.available() > 0) return;
+  set_sleep_mode(SLEEP_MODE_IDLE);
+  sleep_enable();
+  sleep_cpu();
+  sleep_disable();
+}
+
 void loop() {
-  PINB = LOOP_PIN_MASK;                        // writing PINB toggles: one edge per loop
+  PORTB |= LOOP_PIN_MASK;
   RxFrame frame;
   while (Serial.available() > 0) {
     if (rx.feed((uint8_t)Serial.read(), frame)) handle(frame, micros());
@@ -528,4 +541,6 @@ void loop() {
   }
   send_due_events(micros());
   digitalWrite(PIN_LED, state == S_FAULT || (state == S_WINDING && (now >> 17) & 1));
+  PORTB &= ~LOOP_PIN_MASK;
+  idle(micros());
 }

@@ -5,20 +5,15 @@ a missing toolchain fails the tests with the Debian packages to install (never a
 from __future__ import annotations
 
 import re
-import shutil
-import subprocess
 from pathlib import Path
 
 import pytest
 
 from clover_sim.testing import SimProcess
 
+from ..firmware_build import FIRMWARE, build_firmware
 from .link import Link
 
-ROOT = Path(__file__).resolve().parents[2]
-FIRMWARE = ROOT / 'firmware'
-ELF = FIRMWARE / 'build' / 'clover.elf'
-FIRMWARE_PACKAGES = 'gcc-avr avr-libc arduino-core-avr simavr libsimavr-dev libsimavrparts1 libelf-dev pkg-config'
 ROBOTS = ('python', 'firmware')
 
 
@@ -29,15 +24,8 @@ def firmware_version() -> int:
 
 @pytest.fixture(scope='session')
 def firmware_elf() -> Path:
-    """Build the firmware (make is incremental); fail loudly when the toolchain is missing."""
-    missing = [t for t in ('make', 'avr-g++', 'avr-size', 'gcc', 'pkg-config') if shutil.which(t) is None]
-    if missing or not Path('/usr/share/arduino/hardware/arduino/avr/cores/arduino').is_dir():
-        pytest.fail(f'firmware toolchain missing ({", ".join(missing) or "arduino-core-avr"}): '
-                    f'apt-get install {FIRMWARE_PACKAGES}', pytrace=False)
-    proc = subprocess.run(['make', '-C', str(FIRMWARE)], capture_output=True, text=True)
-    if proc.returncode != 0:
-        pytest.fail(f'make -C firmware failed:\n{proc.stdout[-2000:]}\n{proc.stderr[-2000:]}', pytrace=False)
-    return ELF
+    """The firmware, built now (make is incremental); a missing toolchain fails, never skips."""
+    return build_firmware()
 
 
 class Robot:

@@ -37,8 +37,8 @@ from .bno055 import Bno055Model
 MCU = 'atmega328p'
 F_CPU = 16_000_000
 # the reel drive is read by the shim from IN1 = OC1A (D9), IN2 = OC1B (D10), nSLEEP (D8)
-LATCH_PORT, LATCH_BIT = b'D', 2                 # D2 / INT0: LOW = latched
-LOOP_PORT, LOOP_BIT = b'B', 4                   # D12 toggles once per firmware main loop
+LATCH_PORT, LATCH_PIN_REG, LATCH_BIT = b'D', 0x29, 2   # D2 / INT0 (PIND): LOW = latched
+LOOP_PORT, LOOP_BIT = b'B', 4                   # D12 is high while a firmware loop pass runs
 BATTERY_CHANNEL, BATTERY_DIVIDER = 0, 2
 
 
@@ -176,7 +176,7 @@ class FirmwareServer:
             else:
                 plant.stop_wind(t)
             self._drive = drive
-        lib.shim_hold_pin(h, LATCH_PORT, LATCH_BIT, 0 if plant.docked else 1)
+        lib.shim_hold_pin(h, LATCH_PORT, LATCH_PIN_REG, LATCH_BIT, 0 if plant.docked else 1)
         mv = self.config.battery_mv - (150 if plant.winding else 0)
         lib.shim_set_adc_mv(h, BATTERY_CHANNEL, int(mv / BATTERY_DIVIDER))
         nxt = min(plant.release_due() or math.inf, self._redock_at)
@@ -223,10 +223,9 @@ class FirmwareServer:
         self._stop = True
 
     def loop_stats(self) -> dict:
-        """Firmware main-loop period from the D12 marker: max and mean in us, loops counted."""
+        """Firmware main-loop pass time from the D12 marker: max and mean in us, passes counted."""
         mx, total, n = ctypes.c_uint64(), ctypes.c_uint64(), ctypes.c_uint64()
         self.lib.shim_loop_stats(self.h, ctypes.byref(mx), ctypes.byref(total), ctypes.byref(n))
-        # one edge per loop: the interval between edges is one loop
         return {'loops': n.value, 'max_us': mx.value / F_CPU * 1e6,
                 'mean_us': (total.value / n.value / F_CPU * 1e6) if n.value else float('nan')}
 

@@ -65,12 +65,13 @@ typedef struct shim_t {
 	int drive_q;                   /* last reel drive seen, 1/1000 */
 	char hold_port;
 	int hold_bit, hold_level;      /* an input pin held by the plant (the latch switch) */
+	int hold_pin_addr;             /* its PINx register in data space */
 	pthread_t thread;
 	volatile int stop, running, state;
 	double speed;
 	uint64_t next_tick, next_pace;
 	struct timespec wall0;
-	/* main-loop marker pin: one edge per firmware loop */
+	/* main-loop marker pin: high while one pass of the firmware's loop runs */
 	uint64_t loop_last, loop_max, loop_sum, loop_count;
 	int loop_port, loop_bit;
 } shim_t;
@@ -80,6 +81,10 @@ static double now_s(void) {
 	clock_gettime(CLOCK_MONOTONIC, &ts);
 	return ts.tv_sec + ts.tv_nsec * 1e-9;
 }
+
+/* simavr's default sleep callback usleep()s to keep a sleeping AVR near real time; the pacing
+ * here does that (or not, unpaced), so a sleeping AVR just skips ahead. */
+static void no_sleep(avr_t *avr, avr_cycle_count_t how_long) {}
 
 static void uart_out_hook(struct avr_irq_t *irq, uint32_t value, void *param) {
 	shim_t *s = (shim_t *)param;
@@ -189,13 +194,15 @@ static void twi_hook(struct avr_irq_t *irq, uint32_t value, void *param) {
 static void loop_pin_hook(struct avr_irq_t *irq, uint32_t value, void *param) {
 	shim_t *s = (shim_t *)param;
 	uint64_t c = s->avr->cycle;
-	if (s->loop_last) {
+	if (value) {                       /* rising: a loop pass starts */
+		s->loop_last = c;
+	} else if (s->loop_last) {         /* falling: it ends (before the firmware may sleep) */
 		uint64_t d = c - s->loop_last;
 		if (d > s->loop_max) s->loop_max = d;
 		s->loop_sum += d;
 		s->loop_count++;
+		s->loop_last = 0;
 	}
-	s->loop_last = c;
 }
 
 static shim_t *shim_new_quiet(const char *elf, const char *mcu, uint32_t freq, twi_cb_t twi_cb,
@@ -233,6 +240,7 @@ static shim_t *shim_new_quiet(const char *elf, const char *mcu, uint32_t freq, t
 	avr_init(avr);
 	avr->log = 1;
 	avr->avcc = avr->aref = 5000;   /* mV: the ADC's reference (AVcc on the board) */
+	avr->sleep = no_sleep;
 	avr_load_firmware(avr, &f);
 	shim_t *s = calloc(1, sizeof *s);
 	s->avr = avr;
@@ -268,8 +276,9 @@ uint64_t shim_twi_transactions(shim_t *s) { return s->twi_transactions; }
 void shim_request(shim_t *s) { s->request = 1; }
 
 /* Hold an input pin at a level the firmware cannot override (a switch to GND / open). */
-void shim_hold_pin(shim_t *s, char port, int bit, int level) {
+void shim_hold_pin(shim_t *s, char port, int pin_addr, int bit, int level) {
 	s->hold_port = port;
+	s->hold_pin_addr = pin_addr;
 	s->hold_bit = bit;
 	s->hold_level = level;
 	avr_raise_irq(avr_io_getirq(s->avr, AVR_IOCTL_IOPORT_GETIRQ(port), bit), level ? 1 : 0);
@@ -315,9 +324,7 @@ void shim_set_adc_mv(shim_t *s, int channel, uint32_t mv) {
 static void plant_poll(shim_t *s) {
 	avr_t *avr = s->avr;
 	if (s->hold_port) {
-		avr_ioport_state_t st;
-		if (avr_ioctl(avr, AVR_IOCTL_IOPORT_GETSTATE(s->hold_port), &st) == 0
-		    && (((st.pin >> s->hold_bit) & 1) != (s->hold_level ? 1 : 0)))
+		if (((avr->data[s->hold_pin_addr] >> s->hold_bit) & 1) != (s->hold_level ? 1 : 0))
 			avr_raise_irq(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ(s->hold_port), s->hold_bit),
 			              s->hold_level ? 1 : 0);
 	}

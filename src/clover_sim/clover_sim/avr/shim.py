@@ -71,7 +71,7 @@ def load(path: Path | None = None) -> ctypes.CDLL:
         'shim_twi_address': (None, [p, ctypes.c_int]),
         'shim_twi_transactions': (ctypes.c_uint64, [p]),
         'shim_request': (None, [p]),
-        'shim_hold_pin': (None, [p, ctypes.c_char, ctypes.c_int, ctypes.c_int]),
+        'shim_hold_pin': (None, [p, ctypes.c_char, ctypes.c_int, ctypes.c_int, ctypes.c_int]),
         'shim_reel_drive': (ctypes.c_int, [p]),
         'shim_cycle': (ctypes.c_uint64, [p]),
         'shim_frequency': (ctypes.c_uint32, [p]),

@@ -1,0 +1,35 @@
+"""A full jump through the simulated MCU: driver -> firmware (simavr) -> plant -> BNO055 registers
+-> firmware -> driver -> analysis, `clover up --sim --firmware` + `clover jump`, against truth."""
+import json
+
+import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
+
+from clover_msgs_py.contract import qos
+from clover_msgs_py.contract.convert import jump_report_from_status
+from clover_msgs_py.protocol import PROTOCOL_VERSION
+
+from ..firmware_build import build_firmware
+from ..ros_harness import CLI, NodeProcess, RosClient, clover, ros_domain, ros_env, wait_until
+
+
+def test_jump_through_the_firmware_matches_truth():
+    # the firmware speaks the driver's protocol (a protocol-1 build while the PC side is on 1)
+    elf = build_firmware(None if PROTOCOL_VERSION == 2 else PROTOCOL_VERSION)
+    domain = ros_domain()
+    with NodeProcess([*CLI, 'up', '--sim', '--firmware', str(elf)], env=ros_env(domain)) as stack, \
+            RosClient(domain) as ros:
+        truths = ros.collect(DiagnosticStatus, 'sim/truth', qos.EVENTS)
+        wait_until(lambda: '] ready:' in stack.output() or not stack.alive(), 60, 'clover up ready')
+        assert stack.alive(), stack.output()[-2000:]
+        wait_until(lambda: clover(domain, 'ping').returncode == 0, 30, 'ping through the stack')
+        ping = clover(domain, 'ping')
+        assert f'protocol {PROTOCOL_VERSION}' in ping.stdout, ping.stdout
+        r = clover(domain, 'jump', '--json')
+        assert r.returncode == 0, r.stderr + stack.output()[-3000:]
+        live = json.loads(r.stdout)
+        wait_until(lambda: truths, 10, 'sim/truth')
+        truth = jump_report_from_status(truths[-1])
+        assert live['efficiency'] == pytest.approx(truth.efficiency, abs=0.015)
+        assert live['flight_time'] == pytest.approx(truth.flight_time, abs=0.010)
+        assert live['v0'] == pytest.approx(truth.v0, rel=0.02)
