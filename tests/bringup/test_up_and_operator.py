@@ -17,9 +17,11 @@ def up(domain: int, *args: str) -> NodeProcess:
 
 
 def wait_ready(domain: int, stack: NodeProcess) -> None:
-    wait_until(lambda: '] ready:' in stack.output() or not stack.alive(), 40, 'clover up ready')
+    """`clover up` printed ready, and says so on clover/ready (every node connected)."""
+    wait_until(lambda: '[up] ready:' in stack.output() or not stack.alive(), 90, 'clover up ready')
     assert stack.alive(), stack.output()[-2000:]
-    wait_until(lambda: clover(domain, 'ping').returncode == 0, 30, 'ping through the stack')
+    r = clover(domain, 'ready', '--timeout', '30', '--json')
+    assert r.returncode == 0 and json.loads(r.stdout)['success'], r.stdout + r.stderr
 
 
 def test_jump_matches_truth_and_the_recording(tmp_path):
@@ -100,10 +102,14 @@ def test_operator_errors_on_a_live_virtual_robot():
 def test_wind_while_disconnected(tmp_path):
     domain = ros_domain()
     with up(domain, '--port', str(tmp_path / 'no-robot-here')) as stack:
-        wait_until(lambda: '] ready:' in stack.output(), 30, 'clover up ready')
+        # no robot: the stack never says ready (issue 12), but the driver answers, refusing
+        wait_until(lambda: 'link disconnected' in stack.output(), 30, 'the driver up, link down')
         wait_until(lambda: 'link is disconnected' in clover(domain, 'wind').stderr, 20, 'wind refused: link down')
         r = clover(domain, 'arm')
         assert r.returncode == 1 and 'link is disconnected' in r.stderr
+        r = clover(domain, 'ready', '--timeout', '3')
+        assert r.returncode == 1 and 'driver: waiting for link up' in r.stderr, r.stdout + r.stderr
+        assert '[up] ready:' not in stack.output()
 
 
 def test_no_stack_running_is_a_clear_error():

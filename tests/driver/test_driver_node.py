@@ -103,7 +103,7 @@ def test_service_error_paths(domain):
         raw = ros.collect(Imu, 'imu/data_raw', qos.SENSOR_SUB_LOSSLESS)
         wait_until(lambda: ros.call(Trigger, 'ping').success, 15, 'ping: ' + drv.output()[-400:])
         ping = ros.call(Trigger, 'ping')
-        assert 'firmware 1.0.0' in ping.message and 'protocol 1' in ping.message
+        assert 'firmware 1.0.0' in ping.message and 'protocol 2' in ping.message
         r = ros.call(Trigger, 'wind')
         assert not r.success and 'not allowed in the robot state IDLE' in r.message
         assert ros.call(Trigger, 'estop').success
@@ -167,7 +167,12 @@ def test_link_drops_reconnect_within_two_seconds(domain, tmp_path):
         stamps = np.array([ns_from_time(m.header.stamp) for m in raw]) / 1e9
         gaps = np.diff(stamps)
         link_down = 0.5
-        assert (gaps > 0.2).sum() == 5, sorted(gaps)[-7:]
+        # the drops come at sim time 2, 4, .. 10 s; on a loaded machine the first may come before
+        # this client's subscription matched: count only the drops after the first sample seen
+        epoch = sim.truth()['epoch_time_ns'] / 1e9
+        seen = sum(1 for k in range(1, 6) if epoch + 2.0 * k > stamps[0])
+        assert seen >= 4, (stamps[0] - epoch)
+        assert (gaps > 0.2).sum() == seen, sorted(gaps)[-7:]
         assert gaps.max() < link_down + 2.0
         assert drv.alive()
 

@@ -15,7 +15,6 @@ import sys
 from pathlib import Path
 
 from diagnostic_msgs.msg import DiagnosticStatus
-from std_srvs.srv import Trigger
 
 from clover_msgs_py.bag import read_messages
 from clover_msgs_py.contract import names, qos
@@ -23,9 +22,10 @@ from clover_msgs_py.contract.convert import jump_report_from_status
 from clover_msgs_py.errors import OperationError
 
 from .jump_cli import Progress, _jump, _table
-from .ros_client import OperatorClient, wait_for
+from .ros_client import NotReady, OperatorClient, wait_for
 
 TRUTH_TOLERANCE = 0.015      # efficiency, fraction: the issue's 1.5 percentage points
+READY_TIMEOUT = 90.0         # s for `clover up` to report every node ready (clover/ready)
 
 
 class DemoFailed(OperationError):
@@ -46,14 +46,25 @@ def run(args) -> int:
         old.unlink()
     log_path = out / 'up.log'
     print(f'demo: starting virtual robot + driver + analysis + recorder (log: {log_path})', flush=True)
-    with open(log_path, 'w') as log:
-        up = subprocess.Popen([sys.executable, '-m', 'clover_bringup.cli', 'up', '--sim', '--record', str(out)],
-                              stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
-        try:
-            live, truth = _run_jump(args)
-        finally:
-            _stop(up)
+    previous = signal.signal(signal.SIGTERM, _interrupt)   # SIGTERM: the same clean stop as Ctrl-C
+    interrupted = False
+    try:
+        with open(log_path, 'w') as log:
+            up = subprocess.Popen([sys.executable, '-m', 'clover_bringup.cli', 'up', '--sim', '--record', str(out)],
+                                  stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+            try:
+                live, truth = _run_jump(args, up)
+            except KeyboardInterrupt:
+                interrupted = True
+            finally:
+                _stop(up)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     recordings = sorted(out.glob('clover-*.mcap'))
+    if interrupted:
+        print('demo: interrupted: the stack is stopped (reel stopped first)'
+              + (f', recording finalised: {recordings[-1]}' if recordings else ''), flush=True)
+        return 0
     if not recordings:
         raise DemoFailed(f'no recording in {out} (see {log_path})')
     recording = recordings[-1]
@@ -86,18 +97,19 @@ def run(args) -> int:
     return 0 if ok and jumps else 1
 
 
-def _run_jump(args):
+def _run_jump(args, up: subprocess.Popen):
     """Wait for the stack, jump, and collect the sim's truth for that jump (or None)."""
     with OperatorClient() as client:
         truths = client.collect(DiagnosticStatus, names.SIM_TRUTH, qos.EVENTS)
 
-        def pinged():
-            try:
-                return client.call(Trigger, names.SRV_PING, timeout=2.0, wait=1.0).success
-            except OperationError:
-                return False
-        if not wait_for(pinged, 40.0, step=0.2):
-            raise DemoFailed('the stack did not come up within 40 s (see up.log)')
+        try:
+            def up_alive(_elapsed: float) -> None:
+                if up.poll() is not None:
+                    raise DemoFailed(f'clover up exited with status {up.returncode} before it was ready '
+                                     '(see up.log)')
+            client.wait_ready(READY_TIMEOUT, stack=True, progress=up_alive)
+        except NotReady as exc:
+            raise DemoFailed(f'the stack is {exc} (see up.log)') from None
         jump_args = argparse.Namespace(speed=None, max_duration=None, timeout=args.timeout)
         progress = Progress()
         try:
@@ -124,12 +136,19 @@ def _truth_from(recording: Path):
     return None
 
 
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
 def _stop(up: subprocess.Popen) -> None:
     """SIGINT `clover up` (it stops its children in a safe order), SIGKILL if it hangs."""
     if up.poll() is None:
         up.send_signal(signal.SIGINT)
+    while True:
         try:
             up.wait(30)
+            return
         except subprocess.TimeoutExpired:
             up.kill()
-            up.wait()
+        except KeyboardInterrupt:
+            continue      # a second Ctrl-C / SIGTERM: keep waiting for the clean stop

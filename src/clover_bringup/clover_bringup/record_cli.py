@@ -12,6 +12,8 @@ import time
 
 from clover_msgs_py.errors import InputError
 
+from clover_msgs_py.contract import names
+
 from .recorder import RecorderStatus, start_recorder
 
 NODE_NAME = 'clover_recorder'
@@ -40,6 +42,9 @@ def register(subparsers) -> None:
                    help='stop after S seconds (default: until Ctrl-C / SIGTERM)')
     p.add_argument('--compression', choices=('zstd', 'lz4', 'none'), default='zstd',
                    help='chunk compression (default zstd)')
+    p.add_argument('--expect', nargs='+', metavar='T', default=[],
+                   help='topics that must be subscribed and matched before the recorder reports '
+                        'ready on clover/readiness (`clover up --record` passes its nodes\' topics)')
     p.set_defaults(func=run)
 
 
@@ -48,14 +53,31 @@ def format_status(path: str, status: RecorderStatus) -> str:
             f'{status.duration:.1f} s, {status.topics} topics')
 
 
+def _executor(context):
+    """rclpy's EventsExecutor when it exists (no wait set rebuilt per message: a fraction of the
+    SingleThreadedExecutor's CPU at 300+ messages/s), else the SingleThreadedExecutor."""
+    try:
+        from rclpy.experimental import EventsExecutor
+    except ImportError:
+        from rclpy.executors import SingleThreadedExecutor
+        return SingleThreadedExecutor(context=context)
+    return EventsExecutor(context=context)
+
+
 def run(args) -> int:
     if not args.out.endswith('.mcap'):
         raise InputError(f'{args.out}: the output file name must end in .mcap')
     import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
 
+    from clover_msgs_py.contract.readiness import ReadinessReporter
+    from clover_msgs_py.contract.stopping import stop_on_signals
+
+    # SIGINT/SIGTERM end the loop; the file is finalised while the context is still valid
+    stop = stop_on_signals()
     context = rclpy.Context()
-    rclpy.init(context=context)
+    rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
     tty = sys.stderr.isatty()
 
     def show(status: RecorderStatus) -> None:
@@ -68,12 +90,13 @@ def run(args) -> int:
     try:
         recorder = start_recorder(node, args.out, args.topics,
                                   chunk_interval=args.chunk_interval,
-                                  compression=args.compression, on_status=show)
-        executor = SingleThreadedExecutor(context=context)
+                                  compression=args.compression, on_status=show, expect=args.expect)
+        ReadinessReporter(node, recorder.readiness, topic=names.qualified(names.READINESS))
+        executor = _executor(context)
         executor.add_node(node)
         deadline = None if args.duration is None else time.monotonic() + args.duration
         try:
-            while context.ok():
+            while context.ok() and not stop.is_set():
                 if deadline is not None:
                     left = deadline - time.monotonic()
                     if left <= 0:

@@ -1,4 +1,5 @@
-"""ROS node `clover_driver`: wires RobotLink to REP 145 topics, std_srvs services, /diagnostics.
+"""ROS node `clover_driver`: wires the robot link (LinkProcess: RobotLink in its own process) to
+REP 145 topics, std_srvs services, /diagnostics.
 
 Run: `clover_driver_node --ros-args -p port:=/dev/rfcomm0` (or --params-file). Invalid
 parameters: one-line reason, exit status 2.
@@ -17,10 +18,13 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import Imu, MagneticField, Temperature, TimeReference
 from std_srvs.srv import SetBool, Trigger
 
 from clover_msgs_py.contract import names, qos
+from clover_msgs_py.contract.readiness import ReadinessReporter
+from clover_msgs_py.contract.stopping import spin_until, stop_on_signals
 from clover_msgs_py.contract.convert import (ImuConverter, ImuNoise, mag_message, robot_event_message,
                                              temperature_message, time_from_ns)
 from clover_msgs_py.protocol import (ArmCmd, DisarmCmd, EstopCmd, Event, ImuAux, ImuSample, ReelStop,
@@ -29,9 +33,11 @@ from clover_msgs_py.protocol import (ArmCmd, DisarmCmd, EstopCmd, Event, ImuAux,
 from .config import DriverConfig
 from .errors import CommandTimeout, DriverConfigError, LinkDown
 from .health import fault_names, link_health
-from .robot_link import LinkState, RobotLink
+from .link_process import LinkProcess
+from .robot_link import LinkState
 
 RUNTIME_PARAMETERS = ('wind_speed', 'wind_max_duration')   # the rest is read at start
+STREAMING_WINDOW = 0.5      # s: 'streaming' while an IMU sample was published this recently
 
 RESULT_TEXT = {
     Result.BAD_STATE: 'not allowed in the robot state {state}',
@@ -44,7 +50,7 @@ RESULT_TEXT = {
 
 
 class DriverNode(Node):
-    """The driver: one RobotLink, its publishers, services and diagnostics."""
+    """The driver: one robot link, its publishers, services and diagnostics."""
 
     def __init__(self) -> None:
         super().__init__(names.DRIVER_NODE, namespace=names.NAMESPACE)
@@ -73,8 +79,11 @@ class DriverNode(Node):
         self.create_service(SetBool, names.SRV_STREAM, self._stream, callback_group=group)
         self._wind_lock = threading.Lock()
         self._rate_prev = (time.monotonic(), 0)
-        self.link = RobotLink(self.config, self)
+        self._last_imu = -1e9          # monotonic time of the last IMU sample published
+        self._late_seen = 0
+        self.link = LinkProcess(self.config, self)
         self.create_timer(1.0 / self.config.diagnostics_rate, self._publish_diagnostics)
+        self.readiness = ReadinessReporter(self, self._readiness)
         self.link.start()
         self.get_logger().info(f'driver on {self.config.port} at {self.config.baud} baud')
 
@@ -100,6 +109,11 @@ class DriverNode(Node):
         raw, data = self._imu_converter(sample, stamp_ns)
         self._pub_raw.publish(raw)
         self._pub_data.publish(data)
+        self._last_imu = time.monotonic()
+
+    def _readiness(self) -> dict[str, bool]:
+        return {'link up': self.link.state is LinkState.UP,
+                'streaming': time.monotonic() - self._last_imu < STREAMING_WINDOW}
 
     def on_aux(self, aux: ImuAux, stamp_ns: int) -> None:
         self._pub_mag.publish(mag_message(aux, stamp_ns, self.config.frame_id, self.noise))
@@ -206,6 +220,12 @@ class DriverNode(Node):
         n = self.link.stats.imu_frames
         rate = (n - n_prev) / (now - t_prev) if now > t_prev else 0.0
         self._rate_prev = (now, n)
+        late = self.link.stats.late_heartbeats
+        if late > self._late_seen:
+            self.get_logger().warning(f'{late - self._late_seen} heartbeat(s) sent late; longest interval '
+                                      f'{self.link.stats.heartbeat_gap_max * 1e3:.0f} ms '
+                                      f'(link {self.link.priority or "in-process"})')
+        self._late_seen = late
         health = link_health(self.link, rate)
         status = DiagnosticStatus(level=bytes([health.level]), name=f'{self.get_namespace().strip("/")}/driver',
                                   message=health.message, hardware_id=self.config.port,
@@ -220,8 +240,9 @@ class DriverNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Console entry point `clover_driver_node`."""
-    rclpy.init(args=sys.argv if argv is None else argv)
+    """Console entry point `clover_driver_node`; SIGINT/SIGTERM: reel stopped, link closed, exit 0."""
+    stop = stop_on_signals()
+    rclpy.init(args=sys.argv if argv is None else argv, signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = DriverNode()
     except DriverConfigError as exc:
@@ -231,11 +252,11 @@ def main(argv: list[str] | None = None) -> int:
     executor = MultiThreadedExecutor(num_threads=4)
     executor.add_node(node)
     try:
-        executor.spin()
+        spin_until(executor, stop, node.context)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        node.close()
+        node.close()          # while the context is valid: the link's last words still publish
         executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()

@@ -238,6 +238,11 @@ class FirmwareServer:
         return {'imu_reads': int(len(ts)), 'interval_mean_ms': float(d.mean()),
                 'interval_std_ms': float(d.std()), 'interval_max_ms': float(d.max())}
 
+    def heartbeat(self) -> dict:
+        """The Python robot's heartbeat statistics have no counterpart here (the firmware keeps its
+        own watchdog); n = 0 says so."""
+        return {'n': 0, 'watchdog_ms': 300.0}
+
     def write_truth(self) -> None:
         if self.config.truth_json:
             with self._lock:
