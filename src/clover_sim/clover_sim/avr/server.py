@@ -25,6 +25,8 @@ from typing import Callable
 
 import numpy as np
 
+from clover_msgs_py.sched import raise_priority
+
 from ..errors import SimInputError
 from ..imu_synth import ImuConfig, ImuSynth, McuClock
 from ..jump_profile import JumpProfile
@@ -256,6 +258,8 @@ class FirmwareServer:
     def run(self, duration: float | None = None) -> None:
         """Run the firmware until stop() / 'quit' / `duration` s of simulation time."""
         self.epoch_time_ns = time.time_ns()
+        # the simulation thread inherits this thread's scheduling: the AVR must keep real time
+        self.log(f'sim: firmware simulation thread scheduling: {raise_priority()}')
         if self.lib.shim_start(self.h, float(self.config.speed), 1) != 0:
             raise SimInputError('cannot start the simulation thread')
         stdin_open = self.config.stdin_commands
