@@ -29,7 +29,7 @@ const uint32_t MIN_FLIGHT_US = 100000UL;     // ignore take-off ringing before l
 const uint32_t TAKEOFF_TIMEOUT_US = 1000000UL, FLIGHT_TIMEOUT_US = 5000000UL;
 const uint32_t REDOCK_DEBOUNCE_US = 50000UL;
 const uint8_t LOOP_PIN_MASK = _BV(4);        // PB4 = D12: high while the main loop works (bench, scope)
-const uint32_t SLEEP_MIN_US = 1500;          // idle-sleep only when the next IMU sample is further off
+const uint32_t SLEEP_MIN_US = 1500;          // CLOVER_IDLE_SLEEP: sleep only if the next sample is further off
 
 // ---- state -----------------------------------------------------------------------------------
 Deframer rx;
@@ -510,10 +510,15 @@ void setup() {
   event(EV_BOOT, now, 0);
 }
 
-// Idle sleep until the next interrupt (UART byte, timer 0 tick every 1.024 ms, latch edge) when
-// no IMU sample is due within SLEEP_MIN_US: saves power on the robot, and simavr skips the idle
-// cycles. Close to a sample the loop spins, so the sampling jitter stays at one loop pass.
+// Optional (make EXTRA_DEFS=-DCLOVER_IDLE_SLEEP): idle sleep until the next interrupt (UART byte,
+// timer 0 tick every 1.024 ms, latch edge) when no IMU sample is due within SLEEP_MIN_US, to
+// save power. Off by default: measured in simavr it put the sampling jitter p99 at 1.08 ms
+// (35 us without) and sped the simulation up by only 1.47x -> 1.67x (docs/firmware.md).
 void idle(uint32_t now) {
+#ifndef CLOVER_IDLE_SLEEP
+  (void)now;
+  return;
+#endif
   if ((int32_t)(next_imu_us - now) < (int32_t)SLEEP_MIN_US || Serial.available() > 0) return;
   set_sleep_mode(SLEEP_MODE_IDLE);
   sleep_enable();

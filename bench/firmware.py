@@ -1,0 +1,95 @@
+"""Bench: the AVR firmware in simavr -- main-loop time, IMU sample timing, simulated speed.
+
+1. Real time: `clover sim --firmware` streams IMU at 150 Hz for DURATION s. The IMU stamps
+   (the firmware's micros() at each sensor read) give the sampling jitter as the firmware
+   produces it (|interval - 1/150 s|, MCU clock); the D12 marker pin (high while a loop pass
+   runs, measured by the shim in AVR cycles) gives the main-loop pass time, mean and max, and
+   the arrival intervals at the PC give the pty's share.
+2. Unpaced (--speed 1000, more than the host can do): MCU seconds per wall second while
+   streaming, i.e. how many times real time the simulator can run on this host.
+The machine's load average is printed with the figures (2 shared cores).
+"""
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from clover_msgs_py.protocol import ImuSample, StreamConfig
+from clover_sim.testing import ProtocolClient, SimProcess
+
+from _figures import figure, main as bench_main
+
+ROOT = Path(__file__).resolve().parents[1]
+ELF = Path(os.environ.get('CLOVER_FIRMWARE_ELF', ROOT / 'firmware' / 'build' / 'clover.elf'))
+JITTER_TARGET_US = 100.0          # firmware sampling jitter p99 (one loop pass is ~50 us)
+LOOP_TARGET_US = 3000.0           # no pass may hold the loop for half an IMU period
+
+
+def stream(sim: SimProcess, seconds: float) -> tuple[np.ndarray, np.ndarray]:
+    with ProtocolClient(sim.port) as c:
+        c.hello()
+        c.command(lambda i: StreamConfig(cmd_id=i, rate_hz=150, fields=7))
+        c.frames.clear()
+        t_end = time.monotonic() + seconds
+        while time.monotonic() < t_end:
+            c.poll(0.001)
+        imu = [(t, f.message.t_us) for t, f in c.frames if isinstance(f.message, ImuSample)]
+    return np.array([t for t, _ in imu]), np.array([u for _, u in imu], dtype=np.int64)
+
+
+def measure() -> dict:
+    args = [a for a in sys.argv[1:] if not a.startswith('--')]
+    duration = float(args[0]) if args else 20.0
+    if not ELF.exists():
+        raise SystemExit(f'{ELF} missing: make -C firmware')
+    r = {'duration_s': duration, 'loadavg_before': os.getloadavg()[0]}
+    with SimProcess('--firmware', str(ELF)) as sim:
+        arrivals, stamps = stream(sim, duration)
+        sim.stop()
+        truth = sim.truth()
+    d_us = np.diff(stamps) % (1 << 32)
+    err_us = np.abs(d_us - 1e6 / 150)
+    arr_ms = np.abs(np.diff(arrivals) - 1 / 150) * 1e3
+    loop = truth.get('loop', {})
+    r.update(frames=int(len(stamps)), stamp_err_p50_us=float(np.percentile(err_us, 50)),
+             stamp_err_p99_us=float(np.percentile(err_us, 99)), stamp_err_max_us=float(err_us.max()),
+             arrival_err_p50_ms=float(np.percentile(arr_ms, 50)),
+             arrival_err_p99_ms=float(np.percentile(arr_ms, 99)),
+             loop_passes=int(loop.get('loops', 0)), loop_mean_us=float(loop.get('mean_us', float('nan'))),
+             loop_max_us=float(loop.get('max_us', float('nan'))),
+             mcu_per_wall=float(((stamps[-1] - stamps[0]) % (1 << 32)) / 1e6 / (arrivals[-1] - arrivals[0])))
+    with SimProcess('--firmware', str(ELF), '--speed', '1000') as sim:
+        arrivals, stamps = stream(sim, min(duration, 10.0))
+    r['unpaced_x'] = float(((stamps[-1] - stamps[0]) % (1 << 32)) / 1e6 / (arrivals[-1] - arrivals[0]))
+    r['loadavg_after'] = os.getloadavg()[0]
+    return r
+
+
+def report(r: dict) -> None:
+    print(f'firmware in simavr, IMU 150 Hz for {r["duration_s"]:g} s: {r["frames"]} frames '
+          f'(load average {r["loadavg_before"]:.1f} -> {r["loadavg_after"]:.1f} on {os.cpu_count()} cores)')
+    print(f'  sample timing (firmware stamps): |interval - 6667 us| p50 {r["stamp_err_p50_us"]:.1f} us, '
+          f'p99 {r["stamp_err_p99_us"]:.1f} us, max {r["stamp_err_max_us"]:.1f} us')
+    print(f'  main loop pass (D12 marker): mean {r["loop_mean_us"]:.1f} us, max {r["loop_max_us"]:.1f} us '
+          f'over {r["loop_passes"]} passes')
+    print(f'  arrival at the PC: |interval - 6.667 ms| p50 {r["arrival_err_p50_ms"]:.2f} ms, '
+          f'p99 {r["arrival_err_p99_ms"]:.2f} ms')
+    print(f'  paced: {r["mcu_per_wall"]:.3f} x real time; unpaced: {r["unpaced_x"]:.2f} x real time')
+
+
+def figures(r: dict) -> list:
+    return [
+        figure('firmware: IMU sample interval error (MCU stamps), p50 / p99',
+               f'{r["stamp_err_p50_us"]:.0f} / {r["stamp_err_p99_us"]:.0f} us', f'p99 <= {JITTER_TARGET_US:g} us',
+               r['stamp_err_p99_us'] <= JITTER_TARGET_US, r['stamp_err_p99_us']),
+        figure('firmware: main loop pass, mean / max', f'{r["loop_mean_us"]:.0f} / {r["loop_max_us"]:.0f} us',
+               f'max <= {LOOP_TARGET_US:g} us', r['loop_max_us'] <= LOOP_TARGET_US, r['loop_max_us']),
+        figure('firmware: simulated speed paced / unpaced',
+               f'{r["mcu_per_wall"]:.2f}x / {r["unpaced_x"]:.2f}x real time', '', None, r['unpaced_x']),
+    ]
+
+
+if __name__ == '__main__':
+    bench_main(measure, report, figures)
