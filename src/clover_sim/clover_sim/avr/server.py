@@ -25,8 +25,6 @@ from typing import Callable
 
 import numpy as np
 
-from clover_msgs_py.sched import raise_priority
-
 from ..errors import SimInputError
 from ..imu_synth import ImuConfig, ImuSynth, McuClock
 from ..jump_profile import JumpProfile
@@ -42,6 +40,10 @@ F_CPU = 16_000_000
 LATCH_PORT, LATCH_PIN_REG, LATCH_BIT = b'D', 0x29, 2   # D2 / INT0 (PIND): LOW = latched
 LOOP_PORT, LOOP_BIT = b'B', 4                   # D12 is high while a firmware loop pass runs
 BATTERY_CHANNEL, BATTERY_DIVIDER = 0, 2
+# paced at <= real time the simulation thread needs ~half a core and sleeps the rest: SCHED_RR
+# below the driver's link (SCHED_FIFO 10, clover_msgs_py.sched); faster than that it would never
+# block, so it runs at normal priority (nice -10)
+SIM_RT_PRIORITY = 5
 
 
 @dataclass(frozen=True)
@@ -258,10 +260,14 @@ class FirmwareServer:
     def run(self, duration: float | None = None) -> None:
         """Run the firmware until stop() / 'quit' / `duration` s of simulation time."""
         self.epoch_time_ns = time.time_ns()
-        # the simulation thread inherits this thread's scheduling: the AVR must keep real time
-        self.log(f'sim: firmware simulation thread scheduling: {raise_priority()}')
-        if self.lib.shim_start(self.h, float(self.config.speed), 1) != 0:
+        speed = float(self.config.speed)
+        rt = SIM_RT_PRIORITY if 0 < speed <= 1.0 else 0
+        if self.lib.shim_start(self.h, speed, 1, rt) != 0:
             raise SimInputError('cannot start the simulation thread')
+        time.sleep(0.01)
+        granted = self.lib.shim_rt(self.h)
+        self.log('sim: firmware simulation thread: ' + (f'SCHED_RR {granted}' if granted else
+                 f'normal scheduling, nice {self.lib.shim_nice(self.h)}'))
         stdin_open = self.config.stdin_commands
         buf = b''
         last_write = 0.0

@@ -19,6 +19,9 @@
 #include <string.h>
 #include <time.h>
 #include <unistd.h>
+#include <sched.h>
+#include <sys/resource.h>
+#include <sys/syscall.h>
 
 #include "sim_avr.h"
 #include "sim_elf.h"
@@ -68,6 +71,8 @@ typedef struct shim_t {
 	int hold_pin_addr;             /* its PINx register in data space */
 	pthread_t thread;
 	volatile int stop, running, state;
+	int nice;                      /* the simulation thread's nice value (-10 when granted) */
+	int rt_priority, rt;           /* SCHED_RR priority asked for / granted (0: normal) */
 	double speed;
 	uint64_t next_tick, next_pace;
 	struct timespec wall0;
@@ -339,6 +344,21 @@ static void plant_poll(shim_t *s) {
 
 static void *run_thread(void *arg) {
 	shim_t *s = (shim_t *)arg;
+	/* Paced at real time the simulation needs about half a core and sleeps the rest: SCHED_RR at
+	 * `rt_priority` (below the driver's link, SCHED_FIFO 10) keeps it on time on a loaded machine.
+	 * Unpaced (or faster than the host) it never blocks: normal scheduling, nice -10, so it cannot
+	 * starve anything. Without the privilege: normal scheduling as well. */
+	struct sched_param sp = {0};
+	s->rt = 0;
+	if (s->rt_priority > 0) {
+		sp.sched_priority = s->rt_priority;
+		if (pthread_setschedparam(pthread_self(), SCHED_RR, &sp) == 0) s->rt = s->rt_priority;
+	}
+	if (!s->rt) {
+		sp.sched_priority = 0;
+		pthread_setschedparam(pthread_self(), SCHED_OTHER, &sp);
+		s->nice = setpriority(PRIO_PROCESS, (id_t)syscall(SYS_gettid), -10) == 0 ? -10 : 0;
+	}
 	avr_t *avr = s->avr;
 	const uint64_t pace_step = avr->frequency / 10000;  /* pty and wall clock every 0.1 ms */
 	double wall0 = now_s();
@@ -368,9 +388,11 @@ static void *run_thread(void *arg) {
 	return NULL;
 }
 
-/* Start the simulation thread; speed = simulated seconds per wall second (<= 0: unpaced). */
-int shim_start(shim_t *s, double speed, uint64_t first_tick) {
+/* Start the simulation thread; speed = simulated seconds per wall second (<= 0: unpaced);
+ * rt_priority > 0: SCHED_RR at that priority if permitted. */
+int shim_start(shim_t *s, double speed, uint64_t first_tick, int rt_priority) {
 	s->speed = speed;
+	s->rt_priority = rt_priority;
 	s->next_tick = first_tick ? first_tick : 1;
 	s->stop = 0;
 	s->running = 1;
@@ -385,3 +407,7 @@ int shim_stop(shim_t *s) {
 }
 
 int shim_running(shim_t *s) { return s->running; }
+
+int shim_nice(shim_t *s) { return s->nice; }
+
+int shim_rt(shim_t *s) { return s->rt; }

@@ -78,9 +78,11 @@ def load(path: Path | None = None) -> ctypes.CDLL:
         'shim_read_io': (ctypes.c_int, [p, ctypes.c_int]),
         'shim_set_pin': (None, [p, ctypes.c_char, ctypes.c_int, ctypes.c_int]),
         'shim_set_adc_mv': (None, [p, ctypes.c_int, ctypes.c_uint32]),
-        'shim_start': (ctypes.c_int, [p, ctypes.c_double, ctypes.c_uint64]),
+        'shim_start': (ctypes.c_int, [p, ctypes.c_double, ctypes.c_uint64, ctypes.c_int]),
         'shim_stop': (ctypes.c_int, [p]),
         'shim_running': (ctypes.c_int, [p]),
+        'shim_nice': (ctypes.c_int, [p]),
+        'shim_rt': (ctypes.c_int, [p]),
     }
     for name, (res, args) in sig.items():
         fn = getattr(lib, name)
