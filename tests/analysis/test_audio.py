@@ -229,5 +229,7 @@ def test_cli_errors(tmp_path):
     assert r.returncode == 2 and '22050 Hz' in r.stderr and len(r.stderr.strip().splitlines()) == 1
     quiet = tmp_path / 'quiet.wav'
     S.write_wav(quiet, 1e-3 * np.random.default_rng(0).standard_normal(44100 * 3), 44100)
-    r = _clover('analyze-audio', quiet)
-    assert r.returncode == 1 and 'no jump' in r.stderr
+    r = _clover('analyze-audio', quiet)         # no jump is a result: exit 0, one line
+    assert r.returncode == 0 and 'no jump' in r.stdout, r.stderr
+    r = _clover('analyze-audio', quiet, '--json')
+    assert r.returncode == 0 and json.loads(r.stdout)['jumps'] == [] and 'no jump' in r.stderr

@@ -4,8 +4,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 
-from ..errors import NoJumpError
 from . import AudioConfig, analyze_wav
 
 
@@ -34,14 +34,19 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         from .plot import plot_audio
         plot_audio(args.plot, audio.mono(), audio.rate, an, title=str(args.file))
-    if not an.jumps:
-        raise NoJumpError(f'{args.file}: no jump found ({len(an.onsets)} onsets, '
-                          f'{an.rejected} candidate spike(s) rejected)')
+    # No jump is a result, not an error (as in `clover analyze`): exit 0 and one human line.
+    none = (f'{args.file}: no jump found ({len(an.onsets)} onsets, '
+            f'{an.rejected} candidate spike(s) rejected)')
     if args.json:
         print(json.dumps({'file': str(args.file), 'rate': audio.rate, 'format': audio.sample_format,
                           'channels': audio.samples.shape[1], 'duration': audio.duration,
                           'onsets': len(an.onsets), 'jumps': [j.to_dict() for j in an.jumps]},
                          indent=1))
+        if not an.jumps:
+            print(none, file=sys.stderr)        # stdout stays pure JSON
+        return 0
+    if not an.jumps:
+        print(none)
         return 0
     print(f'{args.file}: {audio.rate} Hz {audio.sample_format} x{audio.samples.shape[1]}, '
           f'{audio.duration:.1f} s, {len(an.onsets)} onsets, {len(an.jumps)} jump(s)')
