@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import random
+import re
 
 import pytest
 
@@ -98,7 +99,8 @@ def test_cut_at_95_percent_still_yields_the_jump(jump, tmp_path):
     r = clover(0, 'analyze', str(cut), '--json')
     _no_traceback(r)
     assert r.returncode == PARTIAL, r.stderr
-    assert 'is damaged' in r.stderr and 'analysed 0.0-' in r.stderr
+    assert 'is damaged' in r.stderr, r.stderr
+    assert re.search(r'analysed \d+\.\d-\d+\.\d s of /clover/imu/data_raw', r.stderr), r.stderr
     assert json.loads(r.stdout)['jumps'] == offline['jumps']
     for frac in (0.5,):                        # less left: still no traceback, still a notice
         r = clover(0, 'analyze', str(_copy(tmp_path, data[:int(len(data) * frac)])))

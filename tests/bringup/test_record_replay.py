@@ -167,7 +167,7 @@ def start_publisher(env) -> NodeProcess:
 
 @pytest.fixture(scope='module')
 def recording(tmp_path_factory):
-    """~2.5 s of the publisher recorded by `clover record` (started first), ended by SIGINT."""
+    """~3 s of the publisher recorded by `clover record` (started first), ended by SIGINT."""
     path = tmp_path_factory.mktemp('rec') / 'run.mcap'
     env = ros_env(ros_domain())
     rec = NodeProcess(clover('record', str(path)), env)
@@ -177,10 +177,12 @@ def recording(tmp_path_factory):
             wait_until(lambda: recorded_count(rec) >= 0, 15, 'the recorder to start')
             pub = start_publisher(env)      # appears after the recorder: discovered while running
             wait_until(lambda: recorded_count(rec) > 0, 15, 'the recorder to get messages')
+            # ~3 s of the 157 msgs/s publisher, counted by the recorder itself (no fixed sleep:
+            # a loaded machine publishes and records slower)
+            wait_until(lambda: recorded_count(rec) >= 450, 60, 'the recorder to get 450 messages')
         except AssertionError as exc:
             raise AssertionError(f'{exc}\nrecorder: {rec.output()[-2000:]}\npublisher: '
                                  f'{pub.output()[-2000:] if pub else ""}') from None
-        time.sleep(2.5)
         code = rec.stop(signal.SIGINT)
         output = rec.log_path.read_text(errors='replace')   # (output() needs the log open)
         assert code == 0, output
@@ -233,7 +235,8 @@ def test_sigkill_loses_at_most_one_chunk_interval(tmp_path):
     rec = NodeProcess(clover('record', str(path), '--chunk-interval', str(interval)), env)
     try:
         wait_until(lambda: recorded_count(rec) > 0, 15, 'the recorder to write messages')
-        time.sleep(1.7)
+        # a few checkpoints in (the recorder's own count, not a fixed sleep)
+        wait_until(lambda: recorded_count(rec) >= 300, 60, 'the recorder to write 300 messages')
         killed_at = time.time_ns()
         rec.proc.send_signal(signal.SIGKILL)
         rec.proc.wait(timeout=5)
