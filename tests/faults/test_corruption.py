@@ -63,7 +63,11 @@ def test_damage_never_reaches_the_topics_and_is_counted(rate, seed):
     # one among the last frames before the sim closed its pty (no later frame reveals the gap) and,
     # after a link loss during the run (at 1e-2: a handshake that timed out), those lost before
     # the first intact frame of the new connection (the sequence restarts there)
-    slack = 2 + 50 * losses_in_run
+    # ... and those lost after the last intact frame before the hang-up: a run whose length is
+    # geometric in the share of intact frames, bounded here at a 1e-4 chance of being longer
+    p_intact = (1 - rate) ** (9 * 33)
+    tail = math.ceil(math.log(1e-4) / math.log(1 - p_intact))
+    slack = 2 + tail + 50 * losses_in_run
     assert inj['frames_lost'] - slack <= int(v['lost_frames']) <= inj['frames_lost']
     # a damaged frame is rejected once, or twice when a flip made a 0x00 inside it (two blocks);
     # a dropped delimiter merges two frames into one rejected block

@@ -316,7 +316,9 @@ def test_driver_and_operator_on_two_hosts_survive_a_5s_link_cut(hosts, tmp_path)
     assert r.returncode == 0, r.stderr
     doc = json.loads(r.stdout)
     assert doc['values']['link'] == 'up'
-    assert doc['values']['link_losses'] == '0' and doc['values']['reconnects'] == '0', doc['values']
+    assert doc['values']['link_losses'] == '0' and doc['values']['reconnects'] == '0', \
+        json.dumps({k: doc['values'].get(k) for k in ('link_losses', 'last_loss', 'reconnects', 'heartbeat_gap_max_ms',
+                                                       'late_heartbeats', 'link_scheduling')})
     # (doc['last_jump'] is not checked: `clover status` waits only 0.2 s for the transient-local report)
     echo = hosts.clover_prewarmed('echo', 'imu/data_raw', '--once', '--json', '--timeout', '5')
     t0 = time.time()
