@@ -54,14 +54,12 @@ def format_status(path: str, status: RecorderStatus) -> str:
 
 
 def _executor(context):
-    """rclpy's EventsExecutor when it exists (no wait set rebuilt per message: a fraction of the
-    SingleThreadedExecutor's CPU at 300+ messages/s), else the SingleThreadedExecutor."""
-    try:
-        from rclpy.experimental import EventsExecutor
-    except ImportError:
-        from rclpy.executors import SingleThreadedExecutor
-        return SingleThreadedExecutor(context=context)
-    return EventsExecutor(context=context)
+    """The SingleThreadedExecutor. (rclpy's experimental EventsExecutor cut the recorder's CPU at
+    150 Hz from ~12 % to ~4 % of a core, but lost the messages of topics subscribed while it was
+    spinning: tests/bringup/test_record_replay.py recorded 0 and 298 of ~375 IMU samples. Not
+    used until that is understood; docs/reliability.md.)"""
+    from rclpy.executors import SingleThreadedExecutor
+    return SingleThreadedExecutor(context=context)
 
 
 def run(args) -> int:
