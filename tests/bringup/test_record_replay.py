@@ -170,12 +170,15 @@ def recording(tmp_path_factory):
     """~2.5 s of the publisher recorded by `clover record` (started first), ended by SIGINT."""
     path = tmp_path_factory.mktemp('rec') / 'run.mcap'
     env = ros_env(ros_domain())
-    rec = NodeProcess(clover('record', str(path)), env)
+    # --expect: the recorder says 'ready' once subscribed to and matched with the publisher's
+    # topics (a message count > 0 no longer means that: its own latched readiness is recorded)
+    rec = NodeProcess(clover('record', str(path), '--expect', *TOPICS), env)
     pub = None
     try:
         try:
             wait_until(lambda: recorded_count(rec) >= 0, 15, 'the recorder to start')
             pub = start_publisher(env)      # appears after the recorder: discovered while running
+            wait_until(lambda: ']: ready' in rec.output(), 15, 'the recorder matched to the publisher')
             wait_until(lambda: recorded_count(rec) > 0, 15, 'the recorder to get messages')
         except AssertionError as exc:
             raise AssertionError(f'{exc}\nrecorder: {rec.output()[-2000:]}\npublisher: '
