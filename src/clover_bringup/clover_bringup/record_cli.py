@@ -55,9 +55,8 @@ def format_status(path: str, status: RecorderStatus) -> str:
 
 def _executor(context):
     """The SingleThreadedExecutor. (rclpy's experimental EventsExecutor cut the recorder's CPU at
-    150 Hz from ~12 % to ~4 % of a core, but lost the messages of topics subscribed while it was
-    spinning: tests/bringup/test_record_replay.py recorded 0 and 298 of ~375 IMU samples. Not
-    used until that is understood; docs/reliability.md.)"""
+    150 Hz from ~12 % to ~4 % of a core; with it, one of two runs of tests/bringup/
+    test_record_replay.py failed, cause not investigated yet: not used; docs/reliability.md.)"""
     from rclpy.executors import SingleThreadedExecutor
     return SingleThreadedExecutor(context=context)
 
