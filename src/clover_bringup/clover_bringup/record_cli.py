@@ -54,14 +54,11 @@ def format_status(path: str, status: RecorderStatus) -> str:
 
 
 def _executor(context):
-    """rclpy's EventsExecutor when it exists (no wait set rebuilt per message: a fraction of the
-    SingleThreadedExecutor's CPU at 300+ messages/s), else the SingleThreadedExecutor."""
-    try:
-        from rclpy.experimental import EventsExecutor
-    except ImportError:
-        from rclpy.executors import SingleThreadedExecutor
-        return SingleThreadedExecutor(context=context)
-    return EventsExecutor(context=context)
+    """The SingleThreadedExecutor. (rclpy's experimental EventsExecutor cut the recorder's CPU at
+    150 Hz from ~12 % to ~4 % of a core; with it, one of two runs of tests/bringup/
+    test_record_replay.py failed, cause not investigated yet: not used; docs/reliability.md.)"""
+    from rclpy.executors import SingleThreadedExecutor
+    return SingleThreadedExecutor(context=context)
 
 
 def run(args) -> int:
