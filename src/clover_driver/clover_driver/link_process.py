@@ -34,8 +34,8 @@ from clover_msgs_py.sched import raise_priority
 
 from .config import DriverConfig
 from .errors import CommandTimeout, LinkDown
-from .robot_link import LinkListener, RobotLink
-from .session import (AuxOut, CommandDone, EventOut, HelloOut, ImuOut, LinkOut, LinkState, LinkStats,
+from .robot_link import LinkListener, RobotLink, deliver
+from .session import (CommandDone, HelloOut, ImuOut, LinkOut, LinkState, LinkStats,
                       StatusOut)
 
 SNAPSHOT_EVERY = 0.25        # s between diagnostics snapshots from the child
@@ -284,25 +284,19 @@ class LinkProcess:
                     self._control(ev)
                     continue
                 try:
-                    if isinstance(ev, ImuOut):
-                        listener.on_imu(ev.sample, ev.stamp_ns)
-                    elif isinstance(ev, AuxOut):
-                        listener.on_aux(ev.aux, ev.stamp_ns)
-                    elif isinstance(ev, StatusOut):
+                    if isinstance(ev, StatusOut):
                         self.last_status = ev.status
-                        listener.on_status(ev.status)
-                    elif isinstance(ev, EventOut):
-                        listener.on_event(ev.event, ev.stamp_ns)
                     elif isinstance(ev, LinkOut):
                         self.state = ev.state
-                        listener.on_link(ev.state, ev.reason)
-                    elif isinstance(ev, HelloOut):
+                    if isinstance(ev, HelloOut):
                         self.robot = ev.reply
                         with self._lock:
                             waiters, self._hello_waiters = self._hello_waiters, []
                         for event, box in waiters:
                             box[0] = ev.reply
                             event.set()
+                    else:
+                        deliver(listener, ev)
                 except Exception:   # noqa: BLE001 - a listener bug must not kill the receiver
                     self.stats.handler_errors += 1
                     logging.getLogger(__name__).exception('error while handling %s', type(ev).__name__)

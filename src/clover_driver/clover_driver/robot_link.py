@@ -44,6 +44,20 @@ class LinkListener(Protocol):
     def on_link(self, state: LinkState, reason: str) -> None: ...
 
 
+def deliver(listener: LinkListener, ev) -> None:
+    """Call the listener method that matches one session output (data and link events)."""
+    if isinstance(ev, ImuOut):
+        listener.on_imu(ev.sample, ev.stamp_ns)
+    elif isinstance(ev, AuxOut):
+        listener.on_aux(ev.aux, ev.stamp_ns)
+    elif isinstance(ev, StatusOut):
+        listener.on_status(ev.status)
+    elif isinstance(ev, EventOut):
+        listener.on_event(ev.event, ev.stamp_ns)
+    elif isinstance(ev, LinkOut):
+        listener.on_link(ev.state, ev.reason)
+
+
 class RobotLink:
     """The connection to one robot on one pyserial URL; start() once, stop() at the end."""
 
@@ -296,16 +310,7 @@ class RobotLink:
             if ev is None:
                 return
             try:
-                if isinstance(ev, ImuOut):
-                    listener.on_imu(ev.sample, ev.stamp_ns)
-                elif isinstance(ev, AuxOut):
-                    listener.on_aux(ev.aux, ev.stamp_ns)
-                elif isinstance(ev, StatusOut):
-                    listener.on_status(ev.status)
-                elif isinstance(ev, EventOut):
-                    listener.on_event(ev.event, ev.stamp_ns)
-                elif isinstance(ev, LinkOut):
-                    listener.on_link(ev.state, ev.reason)
+                deliver(listener, ev)
             except Exception:   # noqa: BLE001 - a listener bug must not kill the link
                 self.session.stats.handler_errors += 1
                 log.exception('error while handling %s', type(ev).__name__)
