@@ -49,15 +49,22 @@ def test_driver_sigkill_while_winding_stops_reel_and_latches_watchdog():
         wd = events[0]
         stop_latency = (epoch + wd.t_us * 1000 - killed_ns) / 1e9
         silence = wd.value / 1e3                              # ms since the last valid frame
+        # The reel stops by the robot's watchdog, or earlier: the driver's link process, orphaned by
+        # the kill, may still send REEL_STOP on its way out (it races PR_SET_PDEATHSIG). Either
+        # way the watchdog fault latches and the reel never runs after it.
         first_stopped = next(s for s in statuses if s.reel == ReelState.STOPPED)
-        assert any(s.reel == ReelState.WINDING and s.t_us < wd.t_us for s in statuses)
-        assert first_stopped.state == RobotState.FAULT and first_stopped.faults & Fault.WATCHDOG
-        assert all(s.reel == ReelState.STOPPED for s in statuses if s.t_us > wd.t_us)
+        stopped_by_link = not any(s.reel == ReelState.WINDING and s.t_us < wd.t_us for s in statuses)
+        after = [s for s in statuses if s.t_us > wd.t_us]
+        assert after and after[0].state == RobotState.FAULT and after[0].faults & Fault.WATCHDOG
+        assert all(s.reel == ReelState.STOPPED for s in after)
         status_latency = (epoch + first_stopped.t_us * 1000 - killed_ns) / 1e9
         print(f'driver SIGKILL while winding: reel stopped (WATCHDOG event) {stop_latency * 1e3:.0f} ms '
               f'after the kill, {silence * 1e3:.0f} ms after the last frame; first STATUS with the reel '
-              f'stopped {status_latency * 1e3:.0f} ms after the kill')
-        assert 0 < stop_latency <= 0.3, stop_latency
+              f'stopped {status_latency * 1e3:.0f} ms after the kill'
+              + (' (already stopped by the exiting link process)' if stopped_by_link else ''))
+        # the reel's stop: the watchdog, or the first STATUS showing it stopped when that is earlier
+        reel_stop_latency = min(stop_latency, status_latency)
+        assert 0 < reel_stop_latency <= 0.3, (stop_latency, status_latency)
         assert silence == pytest.approx(0.3, abs=0.002)
 
         # a restarted driver reports the latched fault and refuses to wind until re-armed
