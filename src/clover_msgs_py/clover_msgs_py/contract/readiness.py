@@ -134,6 +134,8 @@ class ReadinessReporter:
         self.update()
 
     def update(self) -> None:
+        if not self._node.context.ok():
+            return      # shutting down: the lost match is the stop itself, not news (no rosout)
         r = Readiness(self._name, tuple(self._check().items()), self._stack)
         if r != self.current:
             self.current = r
