@@ -1,0 +1,208 @@
+"""The thin ROS shell of `clover session`: one jump, the re-dock, the checks and the recording.
+
+Uses the operator client of `clover jump` (driver services, robot/events, jump/report,
+/diagnostics) and records every topic into the session's part file with the in-process
+Recorder, counting what it wrote so the file is closed only once it holds the last report and
+the IMU after the last landing (a fact, not a sleep).
+"""
+from __future__ import annotations
+
+import math
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from sensor_msgs.msg import TimeReference
+from std_srvs.srv import Trigger
+
+from clover_msgs_py.contract import names, qos
+from clover_msgs_py.contract.convert import jump_report_from_status, ns_from_time
+from clover_msgs_py.errors import OperationError
+
+from .jump_cli import _make_safe
+from .recorder import Recorder
+from .ros_client import ServiceUnavailable, wait_for
+
+FAULT_EVENTS = ('watchdog', 'estop', 'reel_timeout')
+LABELS = {'latch_release': 'winding until the latch releases', 'takeoff': 'released: pushing off',
+          'landing': 'airborne'}
+
+
+class JumpFailed(OperationError):
+    """One jump did not come to a report (the reason says where); the session goes on or stops."""
+
+
+class SessionRecorder(Recorder):
+    """The Recorder, counting messages per topic and the last IMU header stamp written."""
+
+    def __init__(self, *args, imu_topic: str, **kw) -> None:
+        self.counts: dict[str, int] = {}
+        self.imu_topic = imu_topic
+        self.last_imu_ns = 0
+        super().__init__(*args, **kw)
+
+    def _write(self, topic: str, data: bytes, stamped: bool) -> None:
+        super()._write(topic, data, stamped)
+        self.counts[topic] = self.counts.get(topic, 0) + 1
+        if topic == self.imu_topic:
+            from .recorder import header_stamp_ns
+            self.last_imu_ns = header_stamp_ns(data) or self.last_imu_ns
+
+
+class SessionRobot:
+    """The robot as the session sees it, through one OperatorClient."""
+
+    def __init__(self, client, path, progress) -> None:
+        self.client = client
+        self.path = path
+        self.progress = progress
+        ns = client.namespace
+        self.report_topic = names.qualified(names.JUMP_REPORT, ns)
+        self.imu_topic = names.qualified(names.IMU_DATA_RAW, ns)
+        self.events = client.collect(TimeReference, names.ROBOT_EVENTS, qos.EVENTS)
+        self.reports = client.collect(DiagnosticStatus, names.JUMP_REPORT, qos.EVENTS)
+        self.diags = client.collect(DiagnosticArray, names.DIAGNOSTICS, qos.DIAGNOSTICS)
+        self.recorder: SessionRecorder | None = None
+        self._reports_at_start = 0
+        self._last_landing_ns = 0
+
+    # ---- recording
+    def start_recording(self, timeout: float = 30.0) -> None:
+        """Record every topic (as `clover up --record` does) once IMU, events and reports match."""
+        ns = self.client.namespace
+        expect = [names.qualified(t, ns) for t in (names.IMU_DATA_RAW, names.ROBOT_EVENTS, names.JUMP_REPORT)]
+        self.recorder = SessionRecorder(self.client.node, self.path, None, expect=expect,
+                                        imu_topic=self.imu_topic)
+        ok = wait_for(lambda: all(self.recorder.readiness().values()), timeout,
+                      progress=lambda el: self.progress.show('session', f'recording {self.path.name}: '
+                                                             'waiting for the topics', el))
+        if not ok:
+            missing = [k for k, v in self.recorder.readiness().items() if not v]
+            raise OperationError(f'the recorder did not match {", ".join(missing)} within {timeout:g} s')
+        # the latched reports of earlier jumps come with the match: not this session's
+        wait_for(lambda: len(self.reports) >= self.recorder.counts.get(self.report_topic, 0), 1.0)
+        self._reports_at_start = len(self.reports)
+
+    def close_recording(self, timeout: float = 5.0) -> None:
+        """Close the part once it holds every report received and the IMU after the last landing."""
+        rec = self.recorder
+        if rec is None:
+            return
+        want_reports = len(self.reports)
+        want_imu = self._last_landing_ns + int(SETTLE_NS) if self._last_landing_ns else 0
+        wait_for(lambda: rec.counts.get(self.report_topic, 0) >= want_reports
+                 and rec.last_imu_ns >= want_imu, timeout)
+        rec.close()
+        self.recorder = None
+
+    # ---- checks
+    def driver_values(self, timeout: float = 5.0) -> dict[str, str]:
+        def latest():
+            for arr in reversed(self.diags):
+                for st in arr.status:
+                    if st.name.endswith('/driver'):
+                        return {kv.key: kv.value for kv in st.values}
+            return None
+        values = wait_for(latest, timeout)
+        if values is None:
+            raise OperationError('no driver diagnostics (is `clover up` running in this ROS domain?)')
+        return values
+
+    def check(self, head: str, min_battery: float) -> None:
+        """The link is up, the robot answers and the battery is above `min_battery` (V)."""
+        self.progress.show(head, 'checking the link and the battery')
+        values = self.driver_values()
+        if values.get('link') != 'up':
+            raise OperationError(f'the link is {values.get("link", "?")}, not up')
+        r = self.client.call(Trigger, names.SRV_PING, timeout=10.0, retries=1)
+        if not r.success:
+            raise OperationError(f'ping failed: {r.message}')
+        try:
+            battery = float(values.get('battery_v', 'nan'))
+        except ValueError:
+            battery = math.nan
+        if math.isfinite(battery) and battery < min_battery:
+            raise OperationError(f'battery {battery:.2f} V is below {min_battery:g} V: charge it, then --resume')
+
+    # ---- one jump
+    def jump(self, head: str, timeout: float, speed: float | None, attempt):
+        """Arm, wind, wait for release, take-off, landing and the report.
+
+        Returns (report or None, failure reason, landed). A failure makes the robot safe first."""
+        t0 = time.monotonic()
+        deadline = t0 + timeout
+
+        def left() -> float:
+            return max(0.1, deadline - time.monotonic())
+
+        def step(srv: str, what: str) -> None:
+            r = self.client.call(Trigger, srv, timeout=min(10.0, left()))
+            if not r.success:
+                raise JumpFailed(f'{what} refused: {r.message}')
+        seen: dict[str, int] = {}
+        try:
+            if speed is not None:
+                self.client.set_parameters(names.DRIVER_NODE, {'wind_speed': float(speed)})
+            self.progress.show(head, 'arming')
+            step(names.SRV_ARM, 'arm')
+            start_ns = time.time_ns()
+            n_reports = len(self.reports)
+            self.progress.show(head, 'winding')
+            step(names.SRV_WIND, 'wind')
+            for kind in ('latch_release', 'takeoff', 'landing'):
+                def arrived(kind=kind):
+                    for e in list(self.events):
+                        t = ns_from_time(e.time_ref)
+                        if e.source == kind and t >= start_ns - 1_000_000_000 and t >= seen.get('latch_release', 0):
+                            return t
+                        if e.source in FAULT_EVENTS and ns_from_time(e.header.stamp) >= start_ns:
+                            raise JumpFailed(f'the robot reported {e.source} while waiting for {kind}')
+                    return None
+                t = wait_for(arrived, left(), progress=lambda el, k=kind: self.progress.show(
+                    head, LABELS[k], time.monotonic() - t0))
+                if t is None:
+                    raise JumpFailed(f'no {kind} within {timeout:g} s')
+                seen[kind] = t
+                if kind == 'latch_release':
+                    attempt.t_release = t * 1e-9
+            self._last_landing_ns = seen['landing']
+            self.progress.show(head, 'landed: waiting for the analysis report', time.monotonic() - t0)
+
+            def matching():
+                for st in list(self.reports)[n_reports:]:
+                    r = jump_report_from_status(st)
+                    if math.isfinite(r.t_takeoff) and r.t_takeoff * 1e9 >= seen['latch_release'] - 1e9:
+                        return r
+                return None
+            report = wait_for(matching, left())
+            if report is None:
+                return None, f'landed but no analysis report within {timeout:g} s', True
+            return report, '', True
+        except JumpFailed as exc:
+            self.make_safe()
+            return None, str(exc), 'landing' in seen
+
+    def make_safe(self) -> None:
+        """Stop the reel and disarm, best effort (what could not be done goes to stderr)."""
+        _make_safe(self.client)
+
+    # ---- re-dock
+    def redock(self, head: str, timeout: float) -> None:
+        """The virtual robot: its sim/redock service; the real one: the operator, seen as the
+        robot's REDOCK event. Waits for that event either way."""
+        since = time.time_ns()
+        try:
+            r = self.client.call(Trigger, names.SRV_SIM_REDOCK, timeout=5.0, wait=1.0)
+            sim = True
+            if not r.success and 'already docked' not in r.message:
+                raise JumpFailed(f'sim/redock: {r.message}')
+        except ServiceUnavailable:
+            sim = False
+            self.progress.say(f'{head}: re-dock the robot by hand (the latch closes); waiting up to {timeout:g} s')
+        got = wait_for(lambda: any(e.source == 'redock' and ns_from_time(e.header.stamp) >= since - 1_000_000_000
+                                   for e in list(self.events)), 10.0 if sim else timeout,
+                       progress=lambda el: self.progress.show(head, 're-docking', el))
+        if not got:
+            raise JumpFailed(f'no re-dock within {10.0 if sim else timeout:g} s')
+
+
+SETTLE_NS = 300_000_000     # the IMU the recording must hold after the last landing
