@@ -123,9 +123,10 @@ def _report_only(directory: Path, params_file) -> int:
         state = SessionState.load(directory)
     except SessionStateError:
         state = None         # a recording from elsewhere: the report from the recordings alone
-    summary = _build(directory, state, params_file)
-    if not summary['parts']:
+    from .session_data import recording_parts
+    if not recording_parts(directory, state.parts if state else None)[0]:
         raise InputError(f'{directory}: no recording-*.mcap here')
+    summary = _build(directory, state, params_file)
     print(_one_line(summary))
     print(f'report: {directory / "report.md"}')
     damaged = any(p['damage'] for p in summary['parts'])

@@ -50,7 +50,9 @@ def summarize(data: SessionData, state: SessionState | None = None, params_file:
     """The report's content as a JSON-ready dict (see docs/session.md for the keys)."""
     model = _model()
     params = model.load_params(params_file)
-    kept = {round(a.t_takeoff, 2) for a in (state.kept() if state else []) if math.isfinite(a.t_takeoff)}
+    # the operator's decision on each logged jump, by its take-off time (10 ms bins)
+    decisions = {round(a.t_takeoff, 2): a.action for a in (state.attempts if state else [])
+                 if math.isfinite(a.t_takeoff)}
     jumps, n = [], 0
     for part in data.parts:
         for r in part.offline:
@@ -64,7 +66,9 @@ def summarize(data: SessionData, state: SessionState | None = None, params_file:
             outcome = judge(r)
             jumps.append({
                 'jump': n, 'part': part.name, 'outcome': outcome,
-                'problems': problems(r), 'kept': outcome == 'flagged' and round(r.t_takeoff, 2) in kept,
+                'problems': problems(r),
+                'decision': {'repeat': 'repeated', 'keep': 'kept'}.get(decisions.get(round(r.t_takeoff, 2), ''))
+                if outcome != 'ok' else None,
                 'release_to_takeoff': _num(r.t_takeoff - r.t_release),
                 **_report_dict(r),
                 'live': _report_dict(live) if live is not None else None,
@@ -128,7 +132,7 @@ def markdown(s: dict) -> str:
              '| # | release -> take-off ms | flight ms | v0 m/s | apex m | E_K mJ | E_P mJ | efficiency % | flags | outcome |',
              '|---:|---:|---:|---:|---:|---:|---:|---:|---|---|']
     for j in s['jumps']:
-        outcome = j['outcome'] + (' (kept by the operator)' if j['kept'] else '')
+        outcome = j['outcome'] + (f" ({j['decision']})" if j['decision'] else '')
         lines.append(f"| {j['jump']} | {_ms(j['release_to_takeoff'])} | {_ms(j['flight_time'])} | "
                      f"{_f(j['v0'])} | {_f(j['apex'])} | {_ms(j['E_K'])} | {_ms(j['E_P'])} | "
                      f"{_pct(j['efficiency'])} | {', '.join(j['flags']) or '-'} | {outcome} |")

@@ -68,6 +68,8 @@ class SessionRobot:
     # ---- recording
     def start_recording(self, timeout: float = 30.0) -> None:
         """Record every topic (as `clover up --record` does) once IMU, events and reports match."""
+        from rclpy.logging import LoggingSeverity
+        self.client.node.get_logger().set_level(LoggingSeverity.WARN)   # not a line per topic
         ns = self.client.namespace
         expect = [names.qualified(t, ns) for t in (names.IMU_DATA_RAW, names.ROBOT_EVENTS, names.JUMP_REPORT)]
         self.recorder = SessionRecorder(self.client.node, self.path, None, expect=expect,

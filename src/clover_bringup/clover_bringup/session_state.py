@@ -107,9 +107,6 @@ class SessionState:
         self.parts.append(name)
         return name
 
-    def kept(self) -> list[Attempt]:
-        return [a for a in self.attempts if a.action == 'keep' and a.outcome == 'flagged']
-
     # ---- files
     def save(self, directory: str | os.PathLike) -> Path:
         """Write DIR/session.json atomically (tmp + rename)."""

@@ -1,0 +1,192 @@
+"""`clover session`'s pure parts: statistics, the repeat rule, the state file, the report from files."""
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy import stats as sps
+
+from clover_bringup.session_state import (Attempt, SessionState, SessionStateError, decide, judge,
+                                          problems)
+from clover_bringup.session_stats import bootstrap_mean_interval, estimate, fit_mu_c_interval
+from clover_msgs_py.contract.report import JumpReport
+
+from ..analysis.synth import arrays, session, write_mcap
+
+
+def _report(flags=(), flight=0.59):
+    return JumpReport(t_release=1.0, t_takeoff=1.1, t_landing=1.1 + flight, flight_time=flight, v0=2.9,
+                      apex=0.43, E_K=0.1, E_P=0.16, efficiency=0.63, flags=tuple(flags))
+
+
+# ---------------------------------------------------------------- statistics
+
+def test_estimate_is_the_t_interval_of_the_mean():
+    x = [0.581, 0.602, 0.555, 0.640, 0.592]
+    e = estimate(x)
+    assert e.n == 5 and e.mean == pytest.approx(np.mean(x)) and e.sd == pytest.approx(np.std(x, ddof=1))
+    lo, hi = sps.t.interval(0.95, 4, loc=np.mean(x), scale=np.std(x, ddof=1) / math.sqrt(5))
+    assert (e.ci_low, e.ci_high) == pytest.approx((lo, hi))
+    # the paper's ten jumps: 592 +- 59.7 ms gives a half width of t(0.975, 9) x 59.7 / sqrt(10) = 42.7 ms
+    assert sps.t.ppf(0.975, 9) * 59.7 / math.sqrt(10) == pytest.approx(42.7, abs=0.05)
+
+
+def test_estimate_of_too_few_values_has_no_spread():
+    one = estimate([0.6])
+    assert one.n == 1 and one.mean == 0.6 and math.isnan(one.sd) and math.isnan(one.ci_low)
+    assert estimate([]).n == 0 and math.isnan(estimate([]).mean)
+    assert one.to_dict()['sd'] is None                       # JSON: null, not NaN
+    with pytest.raises(ValueError):
+        estimate([0.6, math.nan])
+
+
+def test_bootstrap_interval_of_the_mean():
+    rng = np.random.default_rng(3)
+    x = rng.normal(0.59, 0.02, 10)
+    lo, hi = bootstrap_mean_interval(x)
+    assert lo < np.mean(x) < hi
+    assert bootstrap_mean_interval(x) == (lo, hi)           # seeded: a rebuild gives the same
+    e = estimate(x)                                         # close to the t interval for normal data
+    assert lo == pytest.approx(e.ci_low, abs=0.006) and hi == pytest.approx(e.ci_high, abs=0.006)
+    assert bootstrap_mean_interval([0.6, 0.6, 0.6]) == (pytest.approx(0.6), pytest.approx(0.6))
+    assert all(math.isnan(v) for v in bootstrap_mean_interval([0.6]))
+
+
+def _linear_fit(t_max=0.634, k=0.5):
+    """A monotone stand-in for the model: mu_c falls linearly with the flight time."""
+    return lambda t: k * (t_max - t)
+
+
+def test_mu_c_interval_maps_the_flight_interval_through_the_monotone_fit():
+    times = [0.585, 0.588, 0.590, 0.583, 0.587]
+    fit = _linear_fit()
+    m = fit_mu_c_interval(times, fit, (0.567, 0.634))
+    assert m.mu_c == pytest.approx(fit(np.mean(times)))
+    assert (m.flight_low, m.flight_high) == bootstrap_mean_interval(times)
+    # a longer flight needs less friction: the interval's ends swap
+    assert m.ci_low == pytest.approx(fit(m.flight_high)) and m.ci_high == pytest.approx(fit(m.flight_low))
+    assert m.ci_low < m.mu_c < m.ci_high and m.note == ''
+
+
+def test_mu_c_interval_at_the_model_limits_is_a_bound_not_a_number():
+    fit = _linear_fit()
+    wide = fit_mu_c_interval([0.55, 0.63, 0.64], fit, (0.567, 0.634))     # spans past both limits
+    assert wide.ci_low == 0.0 and math.isnan(wide.ci_high)
+    assert 'frictionless' in wide.note and 'no upper end' in wide.note
+    out = fit_mu_c_interval([0.70, 0.71], fit, (0.567, 0.634))            # longer than mu_c = 0 allows
+    assert math.isnan(out.mu_c) and 'outside the model' in out.note
+    one = fit_mu_c_interval([0.59], fit, (0.567, 0.634))
+    assert one.mu_c == pytest.approx(fit(0.59)) and math.isnan(one.ci_low) and 'one jump' in one.note
+    none = fit_mu_c_interval([], fit, (0.567, 0.634))
+    assert none.n == 0 and math.isnan(none.mu_c) and none.to_dict()['mu_c'] is None
+
+
+# ---------------------------------------------------------------- the repeat rule
+
+def test_judge_saturated_is_normal_other_flags_are_not():
+    assert judge(_report(('saturated',))) == 'ok'
+    assert judge(_report(('saturated', 'missing_samples'))) == 'flagged'
+    assert problems(_report(('saturated', 'missing_samples', 'low_confidence'))) == ['missing_samples', 'low_confidence']
+    assert judge(_report(('incomplete',), flight=math.nan)) == 'flagged'
+    assert judge(_report((), flight=math.nan)) == 'flagged'              # no flight time is no result
+    assert judge(None) == 'failed'
+
+
+def test_decide_repeats_up_to_the_limit_with_yes_then_keeps():
+    assert decide('ok', 0, 2, True) == 'next'
+    assert [decide('flagged', k, 2, True) for k in range(4)] == ['repeat', 'repeat', 'keep', 'keep']
+    assert decide('failed', 0, 0, True) == 'keep'
+    assert decide('flagged', 5, 2, False, 'r') == 'repeat'                  # the operator has no limit
+    assert decide('flagged', 0, 2, False, 'Keep') == 'keep'
+    assert decide('failed', 0, 2, False, 's') == 'stop'
+    assert decide('flagged', 0, 2, False, 'x') == 'invalid'
+    with pytest.raises(ValueError):
+        decide('flagged', 0, 2, False, None)
+    with pytest.raises(ValueError):
+        decide('weird', 0, 2, True)
+
+
+# ---------------------------------------------------------------- the state file
+
+def test_state_round_trip_and_resume_bookkeeping(tmp_path):
+    s = SessionState(planned=3, options={'yes': True}, started='2026-01-01T00:00:00Z')
+    assert s.next_part() == 'recording-001.mcap'
+    s.attempts += [Attempt(1, 'recording-001.mcap', 'ok', 'next', t_takeoff=10.0, flight_time=0.59),
+                   Attempt(2, 'recording-001.mcap', 'flagged', 'repeat', 'missing_samples', t_takeoff=15.0),
+                   Attempt(2, 'recording-001.mcap', 'interrupted', '', 'interrupted by the operator')]
+    s.status = 'interrupted'
+    s.save(tmp_path)
+    assert not list(tmp_path.glob('*.tmp'))
+    doc = json.loads((tmp_path / 'session.json').read_text())          # plain JSON: NaN written as null
+    assert doc['attempts'][2]['t_takeoff'] is None
+    r = SessionState.load(tmp_path)
+    assert r.planned == 3 and r.status == 'interrupted' and r.parts == ['recording-001.mcap']
+    assert math.isnan(r.attempts[2].t_takeoff) and r.attempts[0].t_takeoff == 10.0
+    assert r.slots_done() == 1 and r.current_slot() == 2 and r.repeats_of(2) == 1 and not r.finished()
+    assert r.next_part() == 'recording-002.mcap'                        # a resumed run: a new part
+    r.attempts.append(Attempt(2, 'recording-002.mcap', 'flagged', 'keep'))
+    r.attempts.append(Attempt(3, 'recording-002.mcap', 'ok', 'next'))
+    assert r.finished()
+
+
+def test_state_errors_are_clear(tmp_path):
+    with pytest.raises(SessionStateError, match='no session state'):
+        SessionState.load(tmp_path)
+    (tmp_path / 'session.json').write_text('{"version": 1')
+    with pytest.raises(SessionStateError, match='unreadable'):
+        SessionState.load(tmp_path)
+    (tmp_path / 'session.json').write_text('{"version": 99, "planned": 3}')
+    with pytest.raises(SessionStateError, match='not a version-1'):
+        SessionState.load(tmp_path)
+
+
+# ---------------------------------------------------------------- the report from recordings alone
+
+def _clover(*args):
+    exe = os.path.join(os.path.dirname(sys.executable), 'clover')
+    return subprocess.run([exe, *map(str, args)], capture_output=True, text=True, timeout=180)
+
+
+def test_report_from_recordings_alone(tmp_path):
+    """Two parts written from synthesized IMU (no ROS): the report's numbers are the detector's
+    on the same arrays, the flagged jump (dropped samples) is listed and left out."""
+    from clover_analysis.detector import analyze_arrays
+    from clover_sim import model
+    good = arrays(session(2, seed=21))
+    bad = arrays(session(1, seed=22), drop=0.08, seed=5)
+    write_mcap(tmp_path / 'recording-001.mcap', good[0], good[1])
+    write_mcap(tmp_path / 'recording-002.mcap', bad[0], bad[1])
+    expected = analyze_arrays(good[0], good[1]) + analyze_arrays(bad[0], bad[1])
+    assert len(expected) == 3 and judge(expected[2]) == 'flagged', [r.flags for r in expected]
+    r = _clover('session', 'report', tmp_path)
+    assert r.returncode == 0, r.stderr
+    doc = json.loads((tmp_path / 'report.json').read_text())
+    for name in ('report.md', 'per_jump.png', 'model_curves.png', 'imu_traces.png'):
+        assert (tmp_path / name).stat().st_size > 1000, name
+    assert [j['outcome'] for j in doc['jumps']] == ['ok', 'ok', 'flagged']
+    assert 'missing_samples' in doc['jumps'][2]['problems']
+    for j, e in zip(doc['jumps'], expected):
+        for key in ('t_release', 't_takeoff', 't_landing', 'flight_time', 'v0', 'efficiency'):
+            assert j[key] == getattr(e, key), key
+        assert j['live'] is None                        # nothing live in these files
+    ft = [e.flight_time for e in expected[:2]]
+    st = doc['statistics']['flight_time']
+    assert st['n'] == 2 and st['mean'] == pytest.approx(np.mean(ft)) and st['sd'] == pytest.approx(np.std(ft, ddof=1))
+    params = model.load_params(None)
+    assert doc['mu_c']['mu_c'] == pytest.approx(model.fit_friction(params, np.mean(ft)).mu_c, rel=1e-6)
+    assert doc['status'] == 'rebuilt from the recordings' and doc['attempts'] is None
+    md = (tmp_path / 'report.md').read_text()
+    assert '| 3 |' in md and 'missing_samples' in md and 'mu_C = ' in md
+    # the same files give the same report (seeded bootstrap)
+    assert _clover('session', 'report', tmp_path).returncode == 0
+    assert json.loads((tmp_path / 'report.json').read_text()) == doc
+
+
+def test_report_of_an_empty_directory_is_an_error(tmp_path):
+    r = _clover('session', 'report', tmp_path)
+    assert r.returncode == 2 and 'no recording' in r.stderr and 'Traceback' not in r.stderr
+    r = _clover('session')
+    assert r.returncode == 2 and '--jumps' in r.stderr
