@@ -229,7 +229,14 @@ def _jumps(args, directory, state: SessionState, robot, part: str, progress: _Pr
                     return 0
             attempt = Attempt(slot=slot, part=part, outcome='interrupted', wall_time=now_text())
             robot.check(head, args.min_battery)
-            report, reason, landed = robot.jump(head, args.timeout, args.speed, attempt)
+            live, reason, landed = robot.jump(head, args.timeout, args.speed, attempt)
+            report = live
+            if live is not None:
+                report = robot.recorded_report(live, robot.last_landing_ns, args.params) or live
+                if report is not live and judge(report) != judge(live):
+                    progress.say(f'{head}: the live analysis flagged {", ".join(problems(live))}; '
+                                 f'the recorded IMU gives {", ".join(report.flags) or "no flag"}: '
+                                 'judged on the recording (as the report is)')
             outcome = judge(report) if report is not None else 'failed'
             attempt.outcome = outcome
             attempt.reason = ', '.join(problems(report)) if report is not None and outcome == 'flagged' else reason

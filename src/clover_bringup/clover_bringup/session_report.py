@@ -183,6 +183,13 @@ def markdown(s: dict) -> str:
               + (f" No live report for jump(s) {', '.join(no_live)}." if no_live and diffs else '')
               + (f" {s['live_reports_unmatched']} live report(s) match no offline jump."
                  if s['live_reports_unmatched'] else '')]
+    for j in s['jumps']:
+        if j['live'] is not None and sorted(j['live']['flags']) != sorted(j['flags']):
+            lines.append(f"Jump {j['jump']}: the live analysis node reported the flags "
+                         f"{', '.join(j['live']['flags']) or 'none'} (confidence {j['live']['confidence']:.2f}); "
+                         f"on the recorded IMU: {', '.join(j['flags']) or 'none'} (the live node subscribes best "
+                         'effort and can miss samples the reliable recording has; the session judged the jump '
+                         'on the recording).')
     if s['missing_parts']:
         lines.append(f"Missing recording parts: {', '.join(s['missing_parts'])}.")
     if s['attempts']:

@@ -38,14 +38,21 @@ class SessionRecorder(Recorder):
         self.counts: dict[str, int] = {}
         self.imu_topic = imu_topic
         self.last_imu_ns = 0
+        self.imu_stamps: list[int] = []          # what was written of the IMU, for the session's
+        self.imu_accel: list[tuple] = []         # own detector run (the same as the report's)
         super().__init__(*args, **kw)
 
     def _write(self, topic: str, data: bytes, stamped: bool) -> None:
         super()._write(topic, data, stamped)
         self.counts[topic] = self.counts.get(topic, 0) + 1
         if topic == self.imu_topic:
-            from .recorder import header_stamp_ns
-            self.last_imu_ns = header_stamp_ns(data) or self.last_imu_ns
+            from rclpy.serialization import deserialize_message
+            from sensor_msgs.msg import Imu
+            msg = deserialize_message(data, Imu)
+            a = msg.linear_acceleration
+            self.imu_stamps.append(ns_from_time(msg.header.stamp))
+            self.imu_accel.append((a.x, a.y, a.z))
+            self.last_imu_ns = self.imu_stamps[-1]
 
 
 class SessionRobot:
@@ -63,7 +70,8 @@ class SessionRobot:
         self.diags = client.collect(DiagnosticArray, names.DIAGNOSTICS, qos.DIAGNOSTICS)
         self.recorder: SessionRecorder | None = None
         self._reports_at_start = 0
-        self._last_landing_ns = 0
+        self.last_landing_ns = 0
+        self._figures = None
 
     # ---- recording
     def start_recording(self, timeout: float = 30.0) -> None:
@@ -90,11 +98,32 @@ class SessionRobot:
         if rec is None:
             return
         want_reports = len(self.reports)
-        want_imu = self._last_landing_ns + int(SETTLE_NS) if self._last_landing_ns else 0
+        want_imu = self.last_landing_ns + int(SETTLE_NS) if self.last_landing_ns else 0
         wait_for(lambda: rec.counts.get(self.report_topic, 0) >= want_reports
                  and rec.last_imu_ns >= want_imu, timeout)
         rec.close()
         self.recorder = None
+
+    def recorded_report(self, live, landing_ns: int, params_file=None, timeout: float = 5.0):
+        """The offline detector's report of this jump on the IMU recorded so far (what the
+        session report will say), matched to the live report by take-off; None if not found.
+
+        The live node subscribes best effort and may miss samples the (reliable) recording has:
+        the session judges a jump on the recording, as its report does."""
+        import numpy as np
+
+        from clover_analysis.detector import RobotFigures, analyze_arrays
+
+        from .session_data import match_live
+        from .session_report import _model
+        rec = self.recorder
+        wait_for(lambda: rec.last_imu_ns >= landing_ns + SETTLE_NS, timeout)
+        if self._figures is None:
+            self._figures = RobotFigures.from_params(_model().load_params(params_file))
+        n = len(rec.imu_stamps)
+        reports = analyze_arrays(np.asarray(rec.imu_stamps[:n], dtype=np.int64),
+                                 np.asarray(rec.imu_accel[:n], dtype=float), None, self._figures)
+        return match_live(live, tuple(reports))
 
     # ---- checks
     def driver_values(self, timeout: float = 5.0) -> dict[str, str]:
@@ -166,7 +195,7 @@ class SessionRobot:
                 seen[kind] = t
                 if kind == 'latch_release':
                     attempt.t_release = t * 1e-9
-            self._last_landing_ns = seen['landing']
+            self.last_landing_ns = seen['landing']
             self.progress.show(head, 'landed: waiting for the analysis report', time.monotonic() - t0)
 
             def matching():
@@ -207,4 +236,4 @@ class SessionRobot:
             raise JumpFailed(f'no re-dock within {10.0 if sim else timeout:g} s')
 
 
-SETTLE_NS = 300_000_000     # the IMU the recording must hold after the last landing
+SETTLE_NS = 400_000_000     # the IMU the recording must hold after a landing (detector settle 0.25 s)
