@@ -38,12 +38,6 @@ def sim():
         stack.stop()
 
 
-def _by_takeoff(reports, t, tol=0.05):
-    hits = [r for r in reports if abs(r.t_takeoff - t) < tol]
-    assert len(hits) == 1, (t, [r.t_takeoff for r in reports])
-    return hits[0]
-
-
 def test_three_jump_session_report_equals_live_and_offline(sim, tmp_path):
     domain, stack = sim
     out = tmp_path / 'session'
@@ -54,20 +48,30 @@ def test_three_jump_session_report_equals_live_and_offline(sim, tmp_path):
         r = clover(domain, 'session', '--jumps', '3', '--yes', '--out', str(out), timeout=180)
         took = time.monotonic() - t0
         assert r.returncode == 0, r.stderr[-3000:] + stack.output()[-2000:]
-        wait_until(lambda: len(live) >= 3, 5, 'three live reports')
+        doc = json.loads((out / 'report.json').read_text())
+        with_live = [j for j in doc['jumps'] if j['live'] is not None]
+        wait_until(lambda: len(live) >= len(with_live), 5, 'the live reports the session recorded')
         live_reports = [jump_report_from_status(m) for m in live]
     for name in ('report.md', 'report.json', 'per_jump.png', 'model_curves.png', 'imu_traces.png',
                  'session.json', 'recording-001.mcap'):
         assert (out / name).stat().st_size > 500, name
-    doc = json.loads((out / 'report.json').read_text())
     assert doc['status'] == 'done' and doc['planned'] == 3 and doc['n_ok'] == 3 and len(doc['jumps']) == 3
     assert 'jump 2 of 3: winding' in r.stderr and 'jump 3 of 3: flight' in r.stderr    # progress as it goes
-    # the report's numbers = the live node's reports of the same jumps (heard by this test)
-    for j in doc['jumps']:
-        lv = _by_takeoff(live_reports, j['t_takeoff'])
+    # the report's numbers = the live node's reports of the same jumps (heard by this test). The
+    # live node subscribes best effort: on a loaded machine it can miss a jump (seen: 2 of 5 runs
+    # with load average ~10 on 2 cores); the session then judges on its recording and the report
+    # says which jump had no live report. Every live report heard must be in the report, equal.
+    assert len(live_reports) == len(with_live) >= 1, (len(live_reports), len(with_live))
+    for lv in live_reports:
+        j = [j for j in doc['jumps'] if abs(j['t_takeoff'] - lv.t_takeoff) < 0.05]
+        assert len(j) == 1 and j[0]['live'] is not None, lv
         for key in KEYS:
-            assert j[key] == pytest.approx(getattr(lv, key), abs=1e-9), key
-        assert j['live_max_abs_difference'] is not None and j['live_max_abs_difference'] < 1e-9
+            assert j[0][key] == pytest.approx(getattr(lv, key), abs=1e-9), key
+            assert j[0]['live'][key] == getattr(lv, key), key
+        assert j[0]['live_max_abs_difference'] < 1e-9
+    missing = [str(j['jump']) for j in doc['jumps'] if j['live'] is None]
+    if missing:
+        assert f"No live report for jump(s) {', '.join(missing)}" in (out / 'report.md').read_text()
     # ... and = `clover analyze` of the recording
     a = clover(domain, 'analyze', str(out / 'recording-001.mcap'), '--json')
     assert a.returncode == 0, a.stderr
@@ -90,7 +94,7 @@ def test_three_jump_session_report_equals_live_and_offline(sim, tmp_path):
     assert rb.returncode == 0, rb.stderr
     again = json.loads((copy / 'report.json').read_text())
     assert again['jumps'] == doc['jumps'] and again['statistics'] == doc['statistics'] and again['mu_c'] == mu
-    print(f'3-jump session: {took:.1f} s; {r.stdout.splitlines()[0]}')
+    print(f'3-jump session: {took:.1f} s, {len(missing)} without a live report; {r.stdout.splitlines()[0]}')
 
 
 def test_ctrl_c_stops_the_reel_keeps_the_measured_and_resume_continues(sim, tmp_path):

@@ -176,7 +176,10 @@ def test_report_from_recordings_alone(tmp_path):
     st = doc['statistics']['flight_time']
     assert st['n'] == 2 and st['mean'] == pytest.approx(np.mean(ft)) and st['sd'] == pytest.approx(np.std(ft, ddof=1))
     params = model.load_params(None)
-    assert doc['mu_c']['mu_c'] == pytest.approx(model.fit_friction(params, np.mean(ft)).mu_c, rel=1e-6)
+    # mu_c: the model's take-off speed = the mean measured v0 (the paper's identification)
+    v0 = np.mean([e.v0 for e in expected[:2]])
+    assert doc['mu_c']['mu_c'] == pytest.approx(model.fit_friction(params, 2 * v0 / params.g).mu_c, rel=1e-6)
+    assert model.simulate_jump(params.replace(mu_c=doc['mu_c']['mu_c'])).v0 == pytest.approx(v0, abs=1e-5)
     assert doc['status'] == 'rebuilt from the recordings' and doc['attempts'] is None
     md = (tmp_path / 'report.md').read_text()
     assert '| 3 |' in md and 'missing_samples' in md and 'mu_C = ' in md

@@ -231,9 +231,15 @@ def _jumps(args, directory, state: SessionState, robot, part: str, progress: _Pr
             robot.check(head, args.min_battery)
             live, reason, landed = robot.jump(head, args.timeout, args.speed, attempt)
             report = live
-            if live is not None:
-                report = robot.recorded_report(live, robot.last_landing_ns, args.params) or live
-                if report is not live and judge(report) != judge(live):
+            if landed:     # judge on the recording, as the report does (the live node may miss samples)
+                if live is not None:
+                    report = robot.recorded_report(live.t_takeoff, args.params) or live
+                else:
+                    report = robot.recorded_report(robot.last_takeoff_ns * 1e-9, args.params, tolerance=0.15)
+                    if report is not None:
+                        progress.say(f'{head}: {reason}: judged on the recorded IMU')
+                        reason = ''
+                if live is not None and report is not live and judge(report) != judge(live):
                     progress.say(f'{head}: the live analysis flagged {", ".join(problems(live))}; '
                                  f'the recorded IMU gives {", ".join(report.flags) or "no flag"}: '
                                  'judged on the recording (as the report is)')

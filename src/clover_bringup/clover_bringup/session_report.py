@@ -83,7 +83,10 @@ def summarize(data: SessionData, state: SessionState | None = None, params_file:
 
     def fit(t: float) -> float:
         return float(model.fit_friction(params, t).mu_c)
-    mu = fit_mu_c_interval([j['flight_time'] for j in ok], fit, reachable)
+    # the paper iterates mu_C until the model reproduces v0; the model's flight is the centre of
+    # mass's 2 v0 / g, while the measured flight is foot to foot (~4 ms shorter, the foot hangs
+    # lower at landing; v0 in the report corrects for it): fit the model to 2 v0 / g of each jump
+    mu = fit_mu_c_interval([2.0 * j['v0'] / params.g for j in ok], fit, reachable)
     undamped = model.simulate_jump(params.replace(mu_c=0.0))
     unmatched = sum(len(p.live) for p in data.parts) - sum(1 for j in jumps if j['live'] is not None)
     return {
@@ -151,15 +154,18 @@ def markdown(s: dict) -> str:
               f"{_ms(rtt['ci_low'])} .. {_ms(rtt['ci_high'])} | 95 |",
               '', '## Coulomb coefficient mu_C', '']
     if mu['mu_c'] is not None:
-        lines.append(f"mu_C = {mu['mu_c'] * 1e3:.3f} x 10^-3 N m makes the model's flight time equal the "
-                     f"mean {_ms(mu['flight_time'])} ms (paper: 16.811 x 10^-3 for 592 ms).")
+        lines.append(f"mu_C = {mu['mu_c'] * 1e3:.3f} x 10^-3 N m makes the model's take-off speed equal the "
+                     f"mean measured v0 {v0['mean']:.3f} m/s, i.e. its flight 2 v0 / g equal "
+                     f"{_ms(mu['flight_time'])} ms (paper: 16.811 x 10^-3 N m for v0 = 2.9 m/s from 592 ms). "
+                     "The measured flight time is foot to foot, a few ms shorter than 2 v0 / g "
+                     "(docs/session.md).")
     else:
         lines.append(f"mu_C not fitted: {mu['note']}.")
     if mu['n'] >= 2:
         lo = '-' if mu['ci_low'] is None else f"{mu['ci_low'] * 1e3:.3f}"
         hi = 'none' if mu['ci_high'] is None else f"{mu['ci_high'] * 1e3:.3f}"
         lines.append(f"{int(mu['level'] * 100)} % bootstrap interval over the jumps ({mu['n_boot']} resamples "
-                     f"of the mean flight time, {_ms(mu['flight_low'])} .. {_ms(mu['flight_high'])} ms): "
+                     f"of the mean 2 v0 / g, {_ms(mu['flight_low'])} .. {_ms(mu['flight_high'])} ms): "
                      f"mu_C {lo} .. {hi} x 10^-3 N m.")
     r = mu['reachable']
     lines.append(f"The model reaches flight times {r[0] * 1e3:.1f} ms (most friction that still releases) "

@@ -22,6 +22,7 @@ from .jump_cli import _make_safe
 from .recorder import Recorder
 from .ros_client import ServiceUnavailable, wait_for
 
+LIVE_REPORT_WAIT = 10.0      # s after the landing: the live node reports within settle (0.25 s)
 FAULT_EVENTS = ('watchdog', 'estop', 'reel_timeout')
 LABELS = {'latch_release': 'winding until the latch releases', 'takeoff': 'released: pushing off',
           'landing': 'airborne'}
@@ -71,6 +72,7 @@ class SessionRobot:
         self.recorder: SessionRecorder | None = None
         self._reports_at_start = 0
         self.last_landing_ns = 0
+        self.last_takeoff_ns = 0
         self._figures = None
 
     # ---- recording
@@ -104,9 +106,11 @@ class SessionRobot:
         rec.close()
         self.recorder = None
 
-    def recorded_report(self, live, landing_ns: int, params_file=None, timeout: float = 5.0):
-        """The offline detector's report of this jump on the IMU recorded so far (what the
-        session report will say), matched to the live report by take-off; None if not found.
+    def recorded_report(self, t_takeoff: float, params_file=None, tolerance: float = 0.05,
+                        timeout: float = 5.0):
+        """The offline detector's report of the last jump on the IMU recorded so far (what the
+        session report will say), the one whose take-off is within `tolerance` s of `t_takeoff`
+        (the live report's, or the robot's TAKEOFF event); None if there is none.
 
         The live node subscribes best effort and may miss samples the (reliable) recording has:
         the session judges a jump on the recording, as its report does."""
@@ -114,16 +118,16 @@ class SessionRobot:
 
         from clover_analysis.detector import RobotFigures, analyze_arrays
 
-        from .session_data import match_live
         from .session_report import _model
         rec = self.recorder
-        wait_for(lambda: rec.last_imu_ns >= landing_ns + SETTLE_NS, timeout)
+        wait_for(lambda: rec.last_imu_ns >= self.last_landing_ns + SETTLE_NS, timeout)
         if self._figures is None:
             self._figures = RobotFigures.from_params(_model().load_params(params_file))
         n = len(rec.imu_stamps)
         reports = analyze_arrays(np.asarray(rec.imu_stamps[:n], dtype=np.int64),
                                  np.asarray(rec.imu_accel[:n], dtype=float), None, self._figures)
-        return match_live(live, tuple(reports))
+        hits = [r for r in reports if math.isfinite(r.t_takeoff) and abs(r.t_takeoff - t_takeoff) <= tolerance]
+        return min(hits, key=lambda r: abs(r.t_takeoff - t_takeoff)) if hits else None
 
     # ---- checks
     def driver_values(self, timeout: float = 5.0) -> dict[str, str]:
@@ -196,6 +200,7 @@ class SessionRobot:
                 if kind == 'latch_release':
                     attempt.t_release = t * 1e-9
             self.last_landing_ns = seen['landing']
+            self.last_takeoff_ns = seen['takeoff']
             self.progress.show(head, 'landed: waiting for the analysis report', time.monotonic() - t0)
 
             def matching():
@@ -204,9 +209,10 @@ class SessionRobot:
                     if math.isfinite(r.t_takeoff) and r.t_takeoff * 1e9 >= seen['latch_release'] - 1e9:
                         return r
                 return None
-            report = wait_for(matching, left())
+            wait = min(left(), LIVE_REPORT_WAIT)
+            report = wait_for(matching, wait)
             if report is None:
-                return None, f'landed but no analysis report within {timeout:g} s', True
+                return None, f'no live analysis report within {wait:g} s of the landing', True
             return report, '', True
         except JumpFailed as exc:
             self.make_safe()
