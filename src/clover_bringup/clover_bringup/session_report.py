@@ -88,12 +88,17 @@ def summarize(data: SessionData, state: SessionState | None = None, params_file:
     # lower at landing; v0 in the report corrects for it): fit the model to 2 v0 / g of each jump
     mu = fit_mu_c_interval([2.0 * j['v0'] / params.g for j in ok], fit, reachable)
     undamped = model.simulate_jump(params.replace(mu_c=0.0))
-    unmatched = sum(len(p.live) for p in data.parts) - sum(1 for j in jumps if j['live'] is not None)
+    # live reports of jumps inside a part's IMU that no offline jump matches (the latched reports
+    # of jumps before the recording started come with the subscription: not counted)
+    matched = {id(match_live(r, p.live)) for p in data.parts for r in p.offline}
+    unmatched = sum(1 for p in data.parts for r in p.live if id(r) not in matched and len(p.stamps_ns)
+                    and p.stamps_ns[0] * 1e-9 <= r.t_takeoff <= p.stamps_ns[-1] * 1e-9)
     return {
         'planned': state.planned if state else None,
         'status': state.status if state else 'rebuilt from the recordings',
         'parts': [{'name': p.name, 'imu_topic': p.imu_topic, 'samples': int(len(p.stamps_ns)),
-                   'jumps_offline': len(p.offline), 'jumps_live': len(p.live), 'damage': p.damage}
+                   'jumps_offline': len(p.offline), 'damage': p.damage,
+               'jumps_live': sum(1 for r in p.live if len(p.stamps_ns) and r.t_takeoff >= p.stamps_ns[0] * 1e-9)}
                   for p in data.parts],
         'missing_parts': list(data.missing),
         'jumps': jumps,
