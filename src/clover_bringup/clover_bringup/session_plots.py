@@ -8,7 +8,6 @@ import matplotlib
 
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
 
 G = 9.80665
 _EVENTS = (('t_release', 'release', 'tab:orange'), ('t_takeoff', 'take-off', 'tab:green'),
