@@ -10,7 +10,7 @@ import numpy as np
 
 from clover_analysis.detector import RobotFigures, StreamingDetector, analyze_arrays
 from clover_sim.domain import generate
-from clover_sim.imu_synth import synthesize_session
+from clover_sim.synth_session import synthesize_session
 
 from _figures import figure, main as bench_main
 

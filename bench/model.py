@@ -3,7 +3,7 @@ import time
 
 import numpy as np
 
-import clover_sim.model as M
+import clover_model as M
 from _figures import figure, main as bench_main
 
 JUMP_TARGET_S = 0.020

@@ -10,7 +10,7 @@ import time
 import numpy as np
 
 from clover_msgs_py.protocol import ArmCmd, Event, EventKind, ImuSample, ReelWind, StreamConfig
-from clover_sim.imu_synth import synthesize_session
+from clover_sim.synth_session import synthesize_session
 from clover_sim.testing import ProtocolClient, SimProcess
 
 from _figures import figure, main as bench_main

@@ -3,7 +3,7 @@ import subprocess
 import sys
 
 PURE = ['clover_msgs_py.protocol', 'clover_msgs_py.contract.names', 'clover_msgs_py.contract.report',
-        'clover_sim.model', 'clover_sim.firmware', 'clover_sim.imu_synth', 'clover_sim.faults',
+        'clover_model', 'clover_sim.firmware', 'clover_sim.imu_synth', 'clover_sim.faults',
         'clover_sim.server', 'clover_analysis.detector', 'clover_driver.clock',
         'clover_driver.robot_link', 'clover_driver.health']
 

@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
 
   <exec_depend>clover_msgs_py</exec_depend>
+  <exec_depend>clover_model</exec_depend>
   <exec_depend>clover_sim</exec_depend>
   <exec_depend>clover_driver</exec_depend>
   <exec_depend>clover_analysis</exec_depend>

@@ -3,11 +3,12 @@
 <package format="3">
   <name>clover_sim</name>
   <version>0.1.0</version>
-  <description>The CLOVER paper's dynamical model and a virtual robot that speaks the real wire protocol.</description>
+  <description>The virtual CLOVER robot: firmware, IMU and transport, driven by clover_model; speaks the real wire protocol.</description>
   <maintainer email="clover-lab@example.org">CLOVER lab</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>clover_msgs_py</exec_depend>
+  <exec_depend>clover_model</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
@@ -15,9 +16,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-serial</exec_depend>
-  <exec_depend>python3-matplotlib</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

@@ -1,6 +1,4 @@
 """ament_python package clover_sim: also pip-installable into the project venv."""
-from glob import glob
-
 from setuptools import find_packages, setup
 
 PACKAGE = 'clover_sim'
@@ -12,16 +10,14 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
-        ('share/' + PACKAGE + '/config', sorted(glob('config/*.yaml'))),
     ],
     package_data={'clover_sim.avr': ['shim.c']},
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='CLOVER lab',
     maintainer_email='clover-lab@example.org',
-    description="The CLOVER paper's dynamical model and a virtual robot that speaks the real wire protocol.",
+    description="The virtual CLOVER robot: firmware, IMU and transport, driven by clover_model; speaks the real wire protocol.",
     license='Apache-2.0',
     entry_points={'console_scripts': ['clover_sim_node = clover_sim.node:main'],
-                  'clover.commands': ['model = clover_sim.model_cli:register',
-                                      'sim = clover_sim.sim_cli:register']},
+                  'clover.commands': ['sim = clover_sim.sim_cli:register']},
 )

@@ -5,7 +5,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from clover_sim.imu_synth import ImuConfig, McuClock, synthesize_session
+from clover_sim.imu_synth import ImuConfig, McuClock
+from clover_sim.synth_session import synthesize_session
 
 G = 9.80665
 

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-import clover_sim.model as M
+import clover_model as M
 
 PAPER = M.load_params()
 UNDAMPED = PAPER.replace(mu_c=0.0)

@@ -1,4 +1,4 @@
-"""Design optimisation (clover_sim.model.optimize and `clover model optimize`)."""
+"""Design optimisation (clover_model.optimize and `clover model optimize`)."""
 import json
 import os
 import subprocess
@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import clover_sim.model as M
-from clover_sim.model import optimize as O
+import clover_model as M
+from clover_model import optimize as O
 
 CLOVER = Path(sys.prefix) / 'bin' / 'clover'
 BASE = M.load_params()

@@ -4,7 +4,7 @@ import math
 import pytest
 import yaml
 
-import clover_sim.model as M
+import clover_model as M
 from clover_msgs_py.errors import InputError
 
 

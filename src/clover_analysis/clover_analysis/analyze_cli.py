@@ -9,6 +9,7 @@ import json
 import math
 import sys
 
+import clover_model as model
 from clover_msgs_py.bag import EXIT_PARTIAL
 
 from .detector import DetectorConfig, RobotFigures, analyze_arrays, session_stats
@@ -35,7 +36,6 @@ def analyze_file(path, topic=None, params_file=None, config: DetectorConfig = De
                  on_damage=None):
     """(recording, reports, session stats) of one MCAP file; no jump is an empty list, not an error
     (`on_damage`: see load_imu)."""
-    from clover_sim import model
     rec = load_imu(path, topic, on_damage)
     try:
         params = model.load_params(params_file)

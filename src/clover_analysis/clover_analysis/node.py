@@ -16,6 +16,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import Imu, TimeReference
 from std_msgs.msg import Float64
 
+from clover_model import load_params
 from clover_msgs_py.contract import names, qos
 from clover_msgs_py.contract.convert import event_message, ns_from_time, report_status
 from clover_msgs_py.contract.readiness import ReadinessReporter
@@ -45,8 +46,7 @@ class AnalysisNode(Node):
         # everything is read at start: refuse runtime changes rather than ignore them
         self.add_on_set_parameters_callback(lambda params: SetParametersResult(
             successful=False, reason='clover_analysis reads its parameters at start only: restart it'))
-        from clover_sim import model
-        self.params = model.load_params(params_file or None)
+        self.params = load_params(params_file or None)
         self.detector = StreamingDetector(RobotFigures.from_params(self.params), self.config)
         self.pub_events = self.create_publisher(TimeReference, names.JUMP_EVENTS, qos.EVENTS)
         self.pub_report = self.create_publisher(DiagnosticStatus, names.JUMP_REPORT, qos.EVENTS)

@@ -18,6 +18,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import signal
 
+from clover_model import load_params, simulate_jump
+
 from .errors import SimInputError
 from .imu_synth import INTERNAL_RATE, ImuConfig, sensor_chain, tilt_matrix
 from .mechanics import FS, RANGES, MechConfig, build_mechanics, ringing
@@ -248,7 +250,6 @@ class _Builder:
 
 
 def _model_jump(params, mu_c: float):
-    from .model import simulate_jump
     return simulate_jump(params.replace(mu_c=mu_c))
 
 
@@ -256,7 +257,6 @@ def generate(seed: int, *, jumps: int = 3, handling: int = 2, handling_only_s: f
              fixed: dict | None = None, params=None, gaps: bool = True) -> SynthSession:
     """One seeded session: `jumps` jumps (wind, release, jump, redock) with `handling` random
     handling stretches between them; or, with handling_only_s > 0, only handling that long."""
-    from .model import load_params
     rng = np.random.default_rng(seed)
     fixed = dict(fixed or {})
     params = params if params is not None else load_params(None)

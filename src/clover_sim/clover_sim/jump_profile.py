@@ -1,4 +1,4 @@
-"""The one adapter between the virtual robot and the dynamical model (clover_sim.model).
+"""The one adapter between the virtual robot and the dynamical model (clover_model).
 
 The model gives the decompression (release to take-off: theta, h'' of the upper plate m5) and
 the take-off figures (v0, energies); clover_sim.mechanics turns them into the two-body
@@ -13,9 +13,10 @@ from typing import Mapping
 
 import numpy as np
 
+from clover_model import DYADS, Params, load_params, simulate_jump, standing_angle
+from clover_model import h as model_h
+
 from .mechanics import MechConfig, MechJump, build_mechanics
-from .model import (DYADS, Params, load_params, simulate_jump, standing_angle)
-from .model import h as model_h
 
 ContactModel = MechConfig      # the former name of the post-take-off parameters
 

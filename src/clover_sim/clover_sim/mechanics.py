@@ -26,6 +26,8 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 from scipy import signal
 
+from clover_model import dynamics, geometry
+
 from .errors import SimInputError
 
 FS = 10_000.0          # Hz, grid of the mechanical signals
@@ -153,8 +155,7 @@ def _contact(v_in: float, omega: float, zeta: float, a_pre: float, t: np.ndarray
 
 
 def build_mechanics(result, params, cfg: MechConfig = MechConfig()) -> MechJump:
-    """The mechanical jump for a model JumpResult (clover_sim.model.simulate_jump) and `cfg`."""
-    from .model import dynamics, geometry
+    """The mechanical jump for a model JumpResult (clover_model.simulate_jump) and `cfg`."""
     g = params.g
     m_T = dynamics.total_mass(params)
     M_b = dynamics.momentum_mass(params, result.mechanics)     # moving mass on the linkage

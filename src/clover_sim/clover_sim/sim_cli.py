@@ -6,6 +6,9 @@ import os
 import signal
 import sys
 
+from clover_model import parse_assignment
+from clover_msgs_py.cli import run_alone
+
 from .errors import SimInputError
 from .faults import DIRECTIONS, FaultConfig
 from .firmware import FirmwareConfig
@@ -70,7 +73,6 @@ def register(subparsers) -> None:
 
 
 def _overrides(items) -> dict:
-    from .model import parse_assignment
     return dict(parse_assignment(text) for text in items)
 
 
@@ -166,5 +168,4 @@ def run(args) -> int:
 
 
 if __name__ == '__main__':
-    from clover_bringup.cli import main
-    sys.exit(main(['sim'] + sys.argv[1:]))
+    sys.exit(run_alone(register, 'sim'))

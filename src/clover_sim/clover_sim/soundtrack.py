@@ -367,7 +367,7 @@ def main(argv=None) -> int:
     import argparse
     import json
 
-    from .imu_synth import synthesize_session
+    from .synth_session import synthesize_session
     ap = argparse.ArgumentParser(description=main.__doc__)
     ap.add_argument('out')
     ap.add_argument('--jumps', type=int, default=3)

@@ -4,6 +4,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import clover_model as model
 from clover_msgs_py.contract.report import JumpReport
 
 from ..errors import AnalysisInputError
@@ -32,8 +33,6 @@ class RobotFigures:
     @classmethod
     def from_params(cls, params) -> RobotFigures:
         """m_T = total_mass(params), E_P = stored_energy(params) at theta0, the take-off figures."""
-        import math
-        from clover_sim import model
         m_T = float(model.total_mass(params))
         r = model.simulate_jump(params)
         M_b = float(model.momentum_mass(params))
@@ -53,7 +52,6 @@ class RobotFigures:
     @classmethod
     def load(cls, params_file: str | None = None) -> RobotFigures:
         """From a robot model YAML (None: the model's default demonstrator)."""
-        from clover_sim import model
         try:
             return cls.from_params(model.load_params(params_file or None))
         except model.ModelError as exc:

@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 
+import clover_model as model
 from clover_msgs_py.contract.report import JumpReport, SessionStats
 
 
@@ -23,7 +24,6 @@ def session_stats(reports: list[JumpReport], params=None) -> SessionStats:
     eff = _mean_std([r.efficiency for r in done])
     mu = math.nan
     if params is not None and done:
-        from clover_sim import model
         try:
             mu = float(model.fit_friction(params, ft[0]).mu_c)
         except model.ModelError:

@@ -5,11 +5,18 @@ import argparse
 import json
 import math
 import sys
+from pathlib import Path
 
-from .model import (DYADS, MECHANICS, fit_friction_many, find_equilibria, load_params,
-                    parse_assignment, simulate_jump, standing_angle, sweep)
-from .model.errors import ParameterError
-from .model.params import Params, unit
+from clover_msgs_py.cli import run_alone
+
+from . import optimize as opt
+from .dynamics import MECHANICS
+from .equilibria import find_equilibria, standing_angle
+from .errors import ParameterError
+from .fit import fit_friction_many
+from .jump import simulate_jump
+from .params import DYADS, Params, load_params, parse_assignment, unit
+from .sweep import sweep
 
 
 def _common(parser: argparse.ArgumentParser, mechanics: bool = True) -> None:
@@ -64,7 +71,7 @@ def cmd_sweep(args) -> int:
               file=sys.stderr, flush=True)
     result = sweep(params, args.name, values, args.mechanics, progress if show else None)
     if args.plot:
-        from .model import plots
+        from . import plots
         plots.plot_sweep(result, args.plot, unit(args.name))
     if args.json:
         _print_json(result.to_dict() | {'mechanics': args.mechanics, 'params': params.to_dict()})
@@ -84,7 +91,7 @@ def cmd_sweep(args) -> int:
 def cmd_portrait(args) -> int:
     """Phase portrait, damped and undamped (Fig. 6)."""
     params = _params(args)
-    from .model import plots
+    from . import plots
     plots.plot_portrait(params, args.plot, args.mechanics)
     for e in find_equilibria(params, args.mechanics):
         print(f'{e.kind:6s} theta = {e.theta:.4f} rad  h = {e.h:.4f} m')
@@ -99,7 +106,7 @@ def cmd_curves(args) -> int:
     if params.mu_c > 0:
         results.append(simulate_jump(params.replace(mu_c=0.0), args.mechanics))
     if args.plot:
-        from .model import plots
+        from . import plots
         plots.plot_curves(results, args.plot)
         print(f'wrote {args.plot}', file=sys.stderr)
     if args.json:
@@ -196,7 +203,6 @@ def _optimum_text(o) -> list[str]:
 
 def cmd_optimize(args) -> int:
     """Band and geometry that maximise efficiency or apex under the builder's limits."""
-    from .model import optimize as opt
     base = _params(args)
     mechs = MECHANICS if args.mechanics == 'both' else (args.mechanics,)
     if args.write_params and len(mechs) > 1:
@@ -206,8 +212,7 @@ def cmd_optimize(args) -> int:
         pb = opt.make_problem(base, args.objective, mech, args.damped, args.bound, args.limit)
         results.append(opt.optimize(pb, seed=args.seed, starts=args.starts, screen=args.screen))
     if args.plot:
-        from pathlib import Path
-        from .model import plots
+        from . import plots
         for o in results:
             path = Path(args.plot)
             if len(results) > 1:
@@ -299,3 +304,7 @@ def register(subparsers) -> None:
     p.add_argument('--json', action='store_true')
     _common(p)
     p.set_defaults(func=cmd_equilibria)
+
+
+if __name__ == '__main__':
+    sys.exit(run_alone(register, 'model'))

@@ -109,7 +109,7 @@ def _check(name: str, value: Any) -> float:
 
 def default_params_path() -> Path:
     """The installed demonstrator.yaml, or the source tree's copy when running from src/."""
-    installed = Path(sys.prefix) / 'share' / 'clover_sim' / 'config' / CONFIG_NAME
+    installed = Path(sys.prefix) / 'share' / 'clover_model' / 'config' / CONFIG_NAME
     if installed.is_file():
         return installed
     return Path(__file__).resolve().parents[2] / 'config' / CONFIG_NAME
