@@ -60,7 +60,7 @@ def measure() -> dict:
 
     from clover_msgs_py import bag
     from clover_msgs_py.bag_recover import recover
-    bag._zstd_ready()
+    bag.zstd_ready()
     with tempfile.TemporaryDirectory() as d:
         intact = Path(d) / 'intact.mcap'
         written = _write(intact)

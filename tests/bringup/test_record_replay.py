@@ -119,7 +119,7 @@ class _NoSeek:
 def decode_mcap_ros2(path: Path, seekable: bool = True) -> list[tuple[str, int, object]]:
     from mcap_ros2.reader import read_ros2_messages
     from clover_msgs_py import bag
-    bag._zstd_ready()                       # zstd without the zstandard package
+    bag.zstd_ready()                       # zstd without the zstandard package
     from mcap.exceptions import EndOfFile
     out = []
     with open(path, 'rb') as f:

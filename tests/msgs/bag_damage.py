@@ -41,7 +41,7 @@ def layout(path: Path) -> Layout:
     from mcap.stream_reader import StreamReader, breakup_chunk
 
     from clover_msgs_py import bag
-    bag._zstd_ready()
+    bag.zstd_ready()
     data = Path(path).read_bytes()
     with open(path, 'rb') as f:
         reader = make_reader(f)
@@ -66,7 +66,7 @@ def read_all(path: Path):
     """(messages, health) from our reader, without raising for damage (BagError otherwise)."""
     from clover_msgs_py.bag_reader import BagReader
     from clover_msgs_py import bag
-    bag._zstd_ready()
+    bag.zstd_ready()
     with BagReader(path) as reader:
         got = [(c.topic, m.log_time, bytes(m.data)) for _, c, m in reader.raw()]
         return got, reader.health

@@ -2,31 +2,12 @@
 
 `BagHealth` holds the readable messages per topic (`TopicSpan`) and each damaged stretch
 (`Damage`: byte range, time range, messages lost per topic when the file's indexes say so), and
-words them for stderr. `BagError` / `BagPartialError` are the readers' errors.
+words them for stderr.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from .errors import InputError
-
-EXIT_PARTIAL = 3            # `clover` exit status: damaged file, the readable part was used
-
-
-class BagError(InputError):
-    """A recording that cannot be read: missing, not MCAP, nothing readable, an unknown type."""
-
-
-class BagPartialError(BagError):
-    """Raised after the last readable message of a damaged file; `.health` says what was lost."""
-
-    def __init__(self, health: 'BagHealth') -> None:
-        super().__init__(f'{health.path}: damaged recording, read what was readable: '
-                         f'{health.loss_text()}')
-        self.health = health
-
-
-# ---------------------------------------------------------------- the account
 
 @dataclass
 class TopicSpan:

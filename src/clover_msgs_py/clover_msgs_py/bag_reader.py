@@ -19,8 +19,8 @@ import zlib
 from pathlib import Path
 from typing import Iterator
 
-from .bag_health import (EXIT_PARTIAL, BagError, BagHealth, BagPartialError, Damage, TopicSpan,
-                         describe)
+from .bag_errors import EXIT_PARTIAL, BagError, BagPartialError
+from .bag_health import BagHealth, Damage, TopicSpan, describe
 from .bag_records import (_CANDIDATE, _CHANNEL, _CHUNK, _CHUNK_INDEX, _DATA_END, _FOOTER,
                           _HEADER, _MESSAGE, _MSG_INDEX, _SCHEMA, _STATISTICS, _SUMMARY_OFFSET,
                           _VALID_OPS, MAGIC, _Bad, _chunk_framing, _chunk_records, _parse_body,

@@ -171,3 +171,33 @@ class _Rec:
     error: str | None = None     # a framed chunk whose content is damaged
     framing: tuple | None = None
     size: int = 0                # a chunk's inflated size
+
+
+# ---------------------------------------------------------------- zstd without `zstandard`
+
+def zstd_ready() -> bool:
+    """Make the mcap package's zstd work via backports.zstd / compression.zstd if needed."""
+    import mcap.stream_reader as sr
+    import mcap.writer as mw
+    if mw.zstandard is not None and sr.zstandard is not None:
+        return True
+    try:
+        from compression import zstd as _z  # Python 3.14
+    except ImportError:
+        try:
+            from backports import zstd as _z
+        except ImportError:
+            return False
+
+    class _Shim:
+        @staticmethod
+        def compress(data: bytes) -> bytes:
+            return _z.compress(data)
+
+        @staticmethod
+        def decompress(data: bytes, size: int = -1) -> bytes:
+            return _z.decompress(data)
+
+    mw.zstandard = mw.zstandard or _Shim
+    sr.zstandard = sr.zstandard or _Shim
+    return True

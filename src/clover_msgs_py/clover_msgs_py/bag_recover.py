@@ -31,12 +31,12 @@ def recover(path: str | os.PathLike, out: str | os.PathLike, compression: str = 
     nothing is readable or `out` is `path` or cannot be written)."""
     from mcap.writer import CompressionType, Writer
 
-    from .bag import _zstd_ready
+    from .bag_records import zstd_ready
     kinds = {'zstd': CompressionType.ZSTD, 'lz4': CompressionType.LZ4,
              'none': CompressionType.NONE}
     if compression not in kinds:
         raise BagError(f'compression {compression!r} is not one of zstd, lz4, none')
-    if compression == 'zstd' and not _zstd_ready():
+    if compression == 'zstd' and not zstd_ready():
         compression = 'lz4'
     src, dst = Path(path), Path(out)
     if dst.exists() and src.exists() and os.path.samefile(src, dst):
