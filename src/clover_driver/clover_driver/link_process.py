@@ -29,7 +29,8 @@ from multiprocessing.connection import Connection
 from types import SimpleNamespace
 from typing import Callable
 
-from clover_msgs_py.protocol import DeframerStats, HelloReply, Message, Result
+from clover_msgs_py.protocol import (MESSAGE_TYPES, Deframer, DeframerStats, Heartbeat, HelloReply, ImuSample,
+                                     Message, Result, TimeEcho, encode)
 from clover_msgs_py.sched import raise_priority
 
 from .config import DriverConfig
@@ -142,8 +143,6 @@ def _warm_up(config: DriverConfig) -> None:
     each loads code (numpy's LAPACK for the clock fit, pickling, the codec) and, while the other
     nodes start, such page faults took 100-250 ms (measured: late heartbeats only at start-up)."""
     import pickle
-
-    from clover_msgs_py.protocol import Deframer, Heartbeat, ImuSample, MESSAGE_TYPES, TimeEcho, encode
 
     from .clock import ClockSync
     d = Deframer()
