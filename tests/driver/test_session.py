@@ -6,10 +6,11 @@ encode(), both clocks advance by `dt` per step, so each test is exact and fast.
 import pytest
 
 from clover_driver.config import DriverConfig
-from clover_driver.session import CommandDone, ImuOut, LinkOut, LinkSession, LinkState
-from clover_msgs_py.protocol import ArmCmd, ReelWind, Result, encode
+from clover_driver.session import CommandDone, EventOut, ImuOut, LinkOut, LinkSession, LinkState
+from clover_msgs_py.protocol import ArmCmd, EventKind, ReelWind, Result, encode
 from clover_sim import jump_profile
 from clover_sim.firmware import Firmware, FirmwareConfig, framing_of
+from clover_sim.imu_synth import McuClock
 
 EPOCH_NS = 1_700_000_000 * 10**9
 
@@ -22,8 +23,8 @@ def profile():
 class Bench:
     """A session wired to a firmware; `run(t_end)` steps both; `cut` drops robot -> PC bytes."""
 
-    def __init__(self, profile, **cfg):
-        self.fw = Firmware(FirmwareConfig(), profile)
+    def __init__(self, profile, fw_config=None, **cfg):
+        self.fw = Firmware(fw_config or FirmwareConfig(), profile)
         self.s = LinkSession(DriverConfig(port='sim', **cfg))
         self.t = 0.0
         self.events = []
@@ -53,6 +54,12 @@ class Bench:
         if self.s.close_request:
             self.s.lost(self.s.close_request, t)
             self.events += self.s.take_events()
+
+    def deliver(self, replies, t):
+        """Robot -> PC: frames the firmware produced outside step/feed (a reboot)."""
+        wire = b''.join(encode(m, self.fw.next_seq(), framing_of(m)) for _, m in sorted(replies, key=lambda r: r[0]))
+        self.s.receive(wire, t, EPOCH_NS + int(t * 1e9))
+        self.events += self.s.take_events()
 
     def submit(self, build):
         p = self.s.submit(build, 1.0, self.t)
@@ -113,3 +120,46 @@ def test_command_while_not_up_fails_at_once(profile):
     s = LinkSession(DriverConfig(port='sim'))
     p = s.submit(lambda cid: ArmCmd(cid), 1.0, 0.0)
     assert p.done and p.error is not None and s.take_output() == b''
+
+
+def test_events_once_each_and_stamped_at_the_true_instant(profile):
+    # an MCU clock that wraps (uint32 us) 2 s after boot and runs 80 ppm fast
+    clock = McuClock(offset_s=2 ** 32 * 1e-6 - 2.0, drift_ppm=80.0)
+    b = Bench(profile, FirmwareConfig(clock=clock))
+    b.run(1.0)
+    b.submit(lambda cid: ArmCmd(cid))
+    b.submit(lambda cid: ReelWind(cid, 1000, 65535))
+    while not b.fw.truths and b.t < 60.0:
+        b.run(b.t + 0.5)
+    truth = b.fw.truths[0]
+    b.run(truth.t_landing + 0.5)
+    events = [e for e in b.events if isinstance(e, EventOut)]
+    ids = [e.event.event_id for e in events]
+    assert len(ids) == len(set(ids))                              # each event delivered once ...
+    assert b.s.stats.duplicate_events == 2 * len(ids)             # ... of the three copies sent
+    by_kind = {EventKind(e.event.kind): e.stamp_ns for e in events}
+    for kind, t_true in ((EventKind.LATCH_RELEASE, truth.t_release), (EventKind.TAKEOFF, truth.t_takeoff),
+                         (EventKind.LANDING, truth.t_landing)):
+        # PC clock = EPOCH + true time here; the bench delivers within one 1 ms step
+        assert abs(by_kind[kind] - (EPOCH_NS + t_true * 1e9)) < 2e6, kind
+    imu = [e for e in b.events if isinstance(e, ImuOut)]
+    raw = [e.sample.t_us for e in imu]
+    assert any(y < x for x, y in zip(raw, raw[1:]))                 # the MCU counter wrapped ...
+    stamps = [e.stamp_ns for e in imu]
+    assert all(y > x for x, y in zip(stamps, stamps[1:]))           # ... the stamps did not
+
+
+def test_reboot_under_a_live_link_rehandshakes_and_restamps(profile):
+    b = Bench(profile)
+    b.run(1.5)
+    first_boot = b.s.robot.boot_id
+    before = len(b.events)
+    b.deliver(b.fw.reboot(b.t), b.t)
+    b.run(b.t + 1.5)
+    after = b.events[before:]
+    assert states(after)[:1] == [LinkState.HANDSHAKING] and b.s.state is LinkState.UP
+    assert b.s.stats.reboots == 1 and b.s.robot.boot_id == b.fw.boot_id != first_boot
+    # the MCU clock restarted at 0: stamps after the new handshake are again the true time
+    late = [e for e in after if isinstance(e, ImuOut)][-50:]
+    assert len(late) == 50
+    assert all(abs(e.stamp_ns - EPOCH_NS - b.fw.t_boot * 1e9 - e.sample.t_us * 1e3) < 2e6 for e in late)

@@ -338,6 +338,12 @@ class LinkSession:
             self._set_state(LinkState.HANDSHAKING, 'robot answered VERSION: handshake again')
 
     def _on_event(self, event: Event, t_rx: int, now: float) -> None:
+        if event.kind == EventKind.BOOT and self.state is LinkState.UP:
+            # The MCU sends BOOT only after a reset, which also restarts its event ids (so the
+            # de-dup below would take the new BOOT for the old one) and its streams (so no STATUS
+            # with the new boot id follows) while it still echoes heartbeats. Ask who it is: a
+            # new boot id in the HELLO_REPLY re-handshakes (_on_hello_reply).
+            self._send(Hello(PROTOCOL_VERSION, self._nonce))
         boot = self.robot.boot_id if self.robot else 0
         key = (boot, event.event_id)
         stamp = self._stamp(event.t_us, t_rx)
@@ -357,6 +363,9 @@ class LinkSession:
         if framing == FRAMING_V1 and reply.proto_version == PROTOCOL_VERSION:
             return    # a robot of our version answering our v1 probe; its v2 answer counts
         previous = self.robot
+        if previous is not None and previous.boot_id != reply.boot_id and self.state is LinkState.UP:
+            self._on_reboot('HELLO_REPLY carries a new boot id', now)
+            return
         if previous is not None and previous.boot_id != reply.boot_id:
             self.stats.reboots += 1
             self.clock.reset()
