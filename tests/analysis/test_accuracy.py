@@ -21,7 +21,7 @@ def _errors(rate, n, jitter=0.0, drop=0.0, drift=0.0):
             t_off, t_land = truth_times(tr)
             ft.append(r.flight_time - (t_land - t_off))
             eff.append(r.efficiency - tr.efficiency)
-            assert r.E_K == pytest.approx(tr.E_K_dyad, rel=0.05)
+            assert r.E_K == pytest.approx(tr.E_K, rel=0.05)
     return np.abs(ft), np.abs(eff)
 
 

@@ -46,10 +46,10 @@ def cmd_jump(args) -> int:
         _print_json(r.summary())
         return 0
     print(f'mechanics     {r.mechanics} (per dyad; robot = {DYADS} dyads)')
-    print(f'E_P           {r.E_P:.4f} J      (one band; robot {r.robot_E_P:.4f} J)')
+    print(f'E_P           {r.E_P:.4f} J      (one band; robot {r.E_P_robot:.4f} J)')
     print(f't_takeoff     {1e3 * r.t_takeoff:.1f} ms')
     print(f'v0            {r.v0:.4f} m/s')
-    print(f'E_K           {r.E_K:.4f} J      (robot {r.robot_E_K:.4f} J)')
+    print(f'E_K           {r.E_K:.4f} J      (robot {r.E_K_robot:.4f} J)')
     print(f'efficiency    {100 * r.efficiency:.2f} %')
     print(f'flight_time   {1e3 * r.flight_time:.1f} ms')
     print(f'apex          {r.apex:.4f} m')

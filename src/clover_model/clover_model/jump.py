@@ -86,12 +86,12 @@ class JumpResult:
     curves: JumpCurves = field(repr=False)
 
     @property
-    def robot_E_P(self) -> float:
+    def E_P_robot(self) -> float:
         """Energy stored in all three bands [J]."""
         return DYADS * self.E_P
 
     @property
-    def robot_E_K(self) -> float:
+    def E_K_robot(self) -> float:
         """Take-off kinetic energy of the whole robot [J]."""
         return DYADS * self.E_K
 
@@ -107,8 +107,8 @@ class JumpResult:
             'efficiency': self.efficiency, 'flight_time': self.flight_time, 'apex': self.apex,
             'theta_takeoff': self.theta_takeoff, 'hdot_takeoff': self.hdot_takeoff,
             'mass': self.mass, 'mechanics': self.mechanics, 'per': 'dyad',
-            'robot': {'dyads': DYADS, 'mass': DYADS * self.mass, 'E_P': self.robot_E_P,
-                      'E_K': self.robot_E_K},
+            'robot': {'dyads': DYADS, 'mass': DYADS * self.mass, 'E_P': self.E_P_robot,
+                      'E_K': self.E_K_robot},
             'params': self.params.to_dict(),
         }
 

@@ -235,7 +235,7 @@ class Firmware:
             mcu_release_us=self.stamp(jump.t_release), mcu_takeoff_us=self.stamp(jump.t_takeoff),
             mcu_landing_us=self.stamp(jump.t_landing), theta_release=jump.theta_release,
             flight_time=p.flight_time, v0=p.v0, apex=p.apex, E_K=p.E_K, E_P=p.E_P,
-            efficiency=p.efficiency, E_K_dyad=p.E_K_dyad, E_P_dyad=p.E_P_dyad, mass=p.mass)
+            efficiency=p.efficiency, E_K_robot=p.E_K_robot, E_P_robot=p.E_P_robot, mass_robot=p.mass_robot)
 
     def status(self, t: float) -> Status:
         """The STATUS frame for time t."""

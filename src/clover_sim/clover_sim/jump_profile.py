@@ -33,12 +33,12 @@ class JumpProfile:
     v0: float                 # m/s, centre-of-mass take-off velocity
     hdot_takeoff: float       # m/s, plate velocity at F_N = 0
     apex: float               # m
-    E_P: float                # J, whole robot (DYADS bands)
-    E_K: float                # J, whole robot
-    E_P_dyad: float           # J, per dyad as in the paper
-    E_K_dyad: float           # J
+    E_P: float                # J, per dyad (one band) as in the paper
+    E_K: float                # J, per dyad
+    E_P_robot: float          # J, whole robot (DYADS bands)
+    E_K_robot: float          # J, whole robot
     efficiency: float         # E_K / E_P
-    mass: float               # kg, whole robot
+    mass_robot: float         # kg, whole robot
     mech: MechJump = field(repr=False, default=None)
 
     @property
@@ -56,10 +56,10 @@ class JumpProfile:
         return self.mech.specific_force(t)
 
     def summary(self) -> dict:
-        """Scalar figures of the jump (whole-robot energies, SI units)."""
+        """Scalar figures of the jump (SI units; unsuffixed energies per dyad, `_robot` whole robot)."""
         return {'t_takeoff': self.t_takeoff, 'flight_time': self.flight_time, 'v0': self.v0,
-                'apex': self.apex, 'E_K': self.E_K, 'E_P': self.E_P, 'E_K_dyad': self.E_K_dyad,
-                'E_P_dyad': self.E_P_dyad, 'efficiency': self.efficiency, 'mass': self.mass}
+                'apex': self.apex, 'E_K': self.E_K, 'E_P': self.E_P, 'E_K_robot': self.E_K_robot,
+                'E_P_robot': self.E_P_robot, 'efficiency': self.efficiency, 'mass_robot': self.mass_robot}
 
 
 def load(path: str | Path | None = None, overrides: Mapping[str, float] | None = None) -> Params:
@@ -86,6 +86,6 @@ def build_profile(params: Params, mechanics: str = 'paper',
         params=params, mechanics=mechanics, contact=contact,
         theta_standing=standing(params, mechanics), t_takeoff=float(mech.t_takeoff),
         t_landing=float(mech.t_landing), v0=float(r.v0), hdot_takeoff=float(r.hdot_takeoff),
-        apex=float(r.apex), E_P=DYADS * float(r.E_P), E_K=DYADS * float(r.E_K),
-        E_P_dyad=float(r.E_P), E_K_dyad=float(r.E_K), efficiency=float(r.efficiency),
-        mass=DYADS * float(r.mass), mech=mech)
+        apex=float(r.apex), E_P=float(r.E_P), E_K=float(r.E_K),
+        E_P_robot=float(r.E_P_robot), E_K_robot=float(r.E_K_robot), efficiency=float(r.efficiency),
+        mass_robot=DYADS * float(r.mass), mech=mech)

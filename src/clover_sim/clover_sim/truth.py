@@ -10,7 +10,7 @@ from clover_msgs_py.contract.report import JumpReport
 
 # extra DiagnosticStatus keys of sim/truth, beyond the JumpReport's own (docs/sim.md)
 EXTRA_KEYS = ('mcu_release_us', 'mcu_takeoff_us', 'mcu_landing_us', 'boot_id', 'theta_release',
-              'E_K_dyad', 'E_P_dyad', 'mass')
+              'E_K_robot', 'E_P_robot', 'mass_robot')
 
 
 @dataclass(frozen=True)
@@ -28,18 +28,18 @@ class JumpTruth:
     flight_time: float       # s
     v0: float                # m/s
     apex: float              # m
-    E_K: float               # J, whole robot
-    E_P: float               # J, whole robot (all bands)
+    E_K: float               # J, per dyad as in the paper (and every JumpReport)
+    E_P: float               # J, per dyad (one band)
     efficiency: float        # E_K / E_P
-    E_K_dyad: float          # J, per dyad as in the paper
-    E_P_dyad: float
-    mass: float              # kg, whole robot
+    E_K_robot: float         # J, whole robot
+    E_P_robot: float         # J, whole robot (all bands)
+    mass_robot: float        # kg, whole robot
 
     def report(self) -> JumpReport:
         """The contract's JumpReport carrying the true values (E_K, E_P per dyad, as the contract says)."""
         return JumpReport(t_release=self.t_release, t_takeoff=self.t_takeoff,
                           t_landing=self.t_landing, flight_time=self.flight_time, v0=self.v0,
-                          apex=self.apex, E_K=self.E_K_dyad, E_P=self.E_P_dyad, efficiency=self.efficiency,
+                          apex=self.apex, E_K=self.E_K, E_P=self.E_P, efficiency=self.efficiency,
                           flags=(), confidence=1.0, index=self.index)
 
     def key_values(self) -> list[tuple[str, str]]:
