@@ -154,7 +154,7 @@ def test_report_from_recordings_alone(tmp_path):
     """Two parts written from synthesized IMU (no ROS): the report's numbers are the detector's
     on the same arrays, the flagged jump (dropped samples) is listed and left out."""
     from clover_analysis.detector import analyze_arrays
-    from clover_sim import model
+    import clover_model as model
     good = arrays(session(2, seed=21))
     bad = arrays(session(1, seed=22), drop=0.08, seed=5)
     write_mcap(tmp_path / 'recording-001.mcap', good[0], good[1])

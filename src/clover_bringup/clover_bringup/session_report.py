@@ -14,6 +14,8 @@ import json
 import math
 from pathlib import Path
 
+import clover_model
+from clover_model.fit import reachable_flight_times
 from clover_msgs_py.contract.report import JumpReport
 
 from .session_data import SessionData, match_live
@@ -30,12 +32,6 @@ REPORT_MD, REPORT_JSON = 'report.md', 'report.json'
 FIGURES = {'per_jump': 'per_jump.png', 'model': 'model_curves.png', 'imu': 'imu_traces.png'}
 
 
-def _model():
-    """The one import site of the robot model (it is moving to its own package)."""
-    from clover_sim import model
-    return model
-
-
 def _num(v):
     return None if v is None or (isinstance(v, float) and not math.isfinite(v)) else v
 
@@ -48,8 +44,7 @@ def _report_dict(r: JumpReport) -> dict:
 def summarize(data: SessionData, state: SessionState | None = None, params_file: str | None = None
               ) -> dict:
     """The report's content as a JSON-ready dict (see docs/session.md for the keys)."""
-    model = _model()
-    params = model.load_params(params_file)
+    params = clover_model.load_params(params_file)
     # the operator's decision on each logged jump, by its take-off time (10 ms bins)
     decisions = {round(a.t_takeoff, 2): a.action for a in (state.attempts if state else [])
                  if math.isfinite(a.t_takeoff)}
@@ -79,15 +74,15 @@ def summarize(data: SessionData, state: SessionState | None = None, params_file:
     eff = estimate([j['efficiency'] for j in ok])
     v0 = estimate([j['v0'] for j in ok])
     rtt = estimate([j['release_to_takeoff'] for j in ok if j['release_to_takeoff'] is not None])
-    reachable = model.fit.reachable_flight_times(params)
+    reachable = reachable_flight_times(params)
 
     def fit(t: float) -> float:
-        return float(model.fit_friction(params, t).mu_c)
+        return float(clover_model.fit_friction(params, t).mu_c)
     # the paper iterates mu_C until the model reproduces v0; the model's flight is the centre of
     # mass's 2 v0 / g, while the measured flight is foot to foot (~4 ms shorter, the foot hangs
     # lower at landing; v0 in the report corrects for it): fit the model to 2 v0 / g of each jump
     mu = fit_mu_c_interval([2.0 * j['v0'] / params.g for j in ok], fit, reachable)
-    undamped = model.simulate_jump(params.replace(mu_c=0.0))
+    undamped = clover_model.simulate_jump(params.replace(mu_c=0.0))
     # live reports of jumps inside a part's IMU that no offline jump matches (the latched reports
     # of jumps before the recording started come with the subscription: not counted)
     matched = {id(match_live(r, p.live)) for p in data.parts for r in p.offline}
@@ -216,13 +211,12 @@ def write_report(directory: str | Path, data: SessionData, state: SessionState |
     from . import session_plots
     directory = Path(directory)
     s = summarize(data, state, params_file)
-    model = _model()
-    params = model.load_params(params_file)
+    params = clover_model.load_params(params_file)
     session_plots.per_jump(directory / FIGURES['per_jump'], s)
     mu = s['mu_c']['mu_c']
-    curves = [model.simulate_jump(params.replace(mu_c=0.0))]
+    curves = [clover_model.simulate_jump(params.replace(mu_c=0.0))]
     if mu is not None:
-        curves.append(model.simulate_jump(params.replace(mu_c=mu)))
+        curves.append(clover_model.simulate_jump(params.replace(mu_c=mu)))
     session_plots.model_curves(directory / FIGURES['model'], curves, s)
     session_plots.imu_traces(directory / FIGURES['imu'], data)
     (directory / REPORT_JSON).write_text(json.dumps(s, indent=1, allow_nan=False) + '\n')

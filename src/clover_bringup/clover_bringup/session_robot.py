@@ -10,10 +10,13 @@ from __future__ import annotations
 import math
 import time
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from sensor_msgs.msg import TimeReference
 from std_srvs.srv import Trigger
 
+from clover_analysis.detector import RobotFigures, analyze_arrays
+import clover_model
 from clover_msgs_py.contract import names, qos
 from clover_msgs_py.contract.convert import jump_report_from_status, ns_from_time
 from clover_msgs_py.errors import OperationError
@@ -114,15 +117,10 @@ class SessionRobot:
 
         The live node subscribes best effort and may miss samples the (reliable) recording has:
         the session judges a jump on the recording, as its report does."""
-        import numpy as np
-
-        from clover_analysis.detector import RobotFigures, analyze_arrays
-
-        from .session_report import _model
         rec = self.recorder
         wait_for(lambda: rec.last_imu_ns >= self.last_landing_ns + SETTLE_NS, timeout)
         if self._figures is None:
-            self._figures = RobotFigures.from_params(_model().load_params(params_file))
+            self._figures = RobotFigures.from_params(clover_model.load_params(params_file))
         n = len(rec.imu_stamps)
         reports = analyze_arrays(np.asarray(rec.imu_stamps[:n], dtype=np.int64),
                                  np.asarray(rec.imu_accel[:n], dtype=float), None, self._figures)
