@@ -13,6 +13,8 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', sorted(glob('config/*.yaml'))),
+        # colcon (colcon.pkg names it): a sourced workspace has `clover` on PATH
+        ('share/' + PACKAGE + '/hook', ['hook/clover_path.dsv']),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

@@ -18,6 +18,7 @@ from typing import Iterable, Iterator
 from .bag_reader import (EXIT_PARTIAL, BagError, BagHealth, BagPartialError, BagReader, Damage,
                          scan)
 from .errors import InputError, OperationError
+from .share import share_file
 
 _SEPARATOR = '=' * 80
 _PRIMITIVES = frozenset((
@@ -51,8 +52,13 @@ class TopicInfo:
 
 # ---------------------------------------------------------------- message definitions
 
-def _msg_dir(package: str) -> Path:
-    return Path(sys.prefix) / 'share' / package / 'msg'
+def _msg_file(package: str, name: str) -> Path:
+    """share/<package>/msg/<name> from the ament index or the venv (clover_msgs_py.share)."""
+    path = share_file(package, 'msg', name)
+    if path is None:
+        raise BagError(f'no message definition {package}/msg/{name} in the ament index '
+                       f'(AMENT_PREFIX_PATH) or {sys.prefix}/share')
+    return path
 
 
 def _split_type(type_name: str) -> tuple[str, str]:
@@ -109,7 +115,7 @@ def message_definition(type_name: str) -> str:
 
 
 def _read_msg(package: str, name: str) -> str:
-    path = _msg_dir(package) / f'{name}.msg'
+    path = _msg_file(package, f'{name}.msg')
     try:
         return path.read_text()
     except OSError:
@@ -120,8 +126,8 @@ def type_hash(type_name: str) -> str:
     """The RIHS01 type hash from the package's generated .json, '' when it is not installed."""
     package, name = _split_type(type_name)
     try:
-        doc = json.loads((_msg_dir(package) / f'{name}.json').read_text())
-    except (OSError, ValueError):
+        doc = json.loads(_msg_file(package, f'{name}.json').read_text())
+    except (BagError, OSError, ValueError):
         return ''
     full = f'{package}/msg/{name}'
     for entry in doc.get('type_hashes', ()):

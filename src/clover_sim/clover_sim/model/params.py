@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Mapping
@@ -109,8 +108,9 @@ def _check(name: str, value: Any) -> float:
 
 def default_params_path() -> Path:
     """The installed demonstrator.yaml, or the source tree's copy when running from src/."""
-    installed = Path(sys.prefix) / 'share' / 'clover_sim' / 'config' / CONFIG_NAME
-    if installed.is_file():
+    from clover_msgs_py.share import share_file
+    installed = share_file('clover_sim', 'config', CONFIG_NAME)
+    if installed is not None:
         return installed
     return Path(__file__).resolve().parents[2] / 'config' / CONFIG_NAME
 
