@@ -165,6 +165,25 @@ def run(args) -> int:
     return 0
 
 
+def main(argv: list[str] | None = None) -> int:
+    """`python -m clover_sim.sim_cli ARGS` = `clover sim ARGS`, without the clover_bringup CLI
+    (clover_bringup depends on clover_sim, not the other way round): same exit statuses."""
+    from clover_msgs_py.errors import CloverError, InputError
+    parser = argparse.ArgumentParser(prog='clover')
+    register(parser.add_subparsers(dest='command', required=True))
+    args = parser.parse_args(['sim', *(sys.argv[1:] if argv is None else argv)])
+    try:
+        return int(args.func(args) or 0)
+    except InputError as exc:
+        print(f'clover sim: error: {exc}', file=sys.stderr)
+        return 2
+    except CloverError as exc:
+        print(f'clover sim: {exc}', file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print('clover sim: interrupted', file=sys.stderr)
+        return 130
+
+
 if __name__ == '__main__':
-    from clover_bringup.cli import main
-    sys.exit(main(['sim'] + sys.argv[1:]))
+    sys.exit(main())

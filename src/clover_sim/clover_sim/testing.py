@@ -31,7 +31,7 @@ class SimProcess:
         self.port = ''
 
     def __enter__(self) -> 'SimProcess':
-        cmd = [sys.executable, '-m', 'clover_bringup.cli', 'sim', *self.args,
+        cmd = [sys.executable, '-m', 'clover_sim.sim_cli', *self.args,
                '--truth-json', str(self.truth_path), '--exit-on-stdin-eof']
         self._stderr = open(self.stderr_path, 'wb')
         self.proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
