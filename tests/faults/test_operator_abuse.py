@@ -194,10 +194,13 @@ def test_bad_parameters_at_start_and_at_runtime():
                 ros.set_parameters('clover_driver', {name: value})
         # nothing changed: the robot winds at the configured speed
         assert ros.call(Trigger, 'arm').success
-        # right-typed but out of range, or a start-only parameter: refused with the reason
-        with pytest.raises(OperationError, match=r'wind_speed must be in \(0, 1\]'):
+        # right-typed but out of range, or a start-only parameter: refused with the reason (rclpy's,
+        # from the descriptor's range and read_only; the node's own for the open end of (0, 1])
+        with pytest.raises(OperationError, match=r'Parameter wind_speed out of range'):
             ros.set_parameters('clover_driver', {'wind_speed': 5.0})
-        with pytest.raises(OperationError, match='read at start only'):
+        with pytest.raises(OperationError, match=r'wind_speed must be in \(0, 1\]'):
+            ros.set_parameters('clover_driver', {'wind_speed': 0.0})
+        with pytest.raises(OperationError, match='read-only parameter: imu_rate'):
             ros.set_parameters('clover_driver', {'imu_rate': 200})
         ros.set_parameters('clover_driver', {'wind_speed': 0.5})
         r = ros.call(Trigger, 'wind')

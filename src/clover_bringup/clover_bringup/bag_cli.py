@@ -18,7 +18,7 @@ from clover_msgs_py.bag import EXIT_PARTIAL, BagError, check
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        'bag', help='check or recover an MCAP recording',
+        'bag', help='info, check or recover an MCAP recording',
         description=__doc__.split('\n\n', 1)[1],
         formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = p.add_subparsers(dest='bag_command', metavar='ACTION', required=True)
@@ -35,6 +35,8 @@ def register(subparsers) -> None:
     r.add_argument('--compression', choices=('zstd', 'lz4', 'none'), default='zstd',
                    help='chunk compression of OUT (default zstd)')
     r.set_defaults(func=run_recover)
+    from .bag_info_cli import add_info
+    add_info(sub)
 
 
 def _report(h) -> list[str]:

@@ -12,7 +12,6 @@ import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_srvs.srv import SetBool, Trigger
 
 from clover_msgs_py.contract import names, qos
@@ -21,6 +20,7 @@ from clover_msgs_py.errors import InputError
 
 from .message_text import message_to_dict
 from .ros_client import NotReady, OperatorClient, wait_for
+from .topic_qos import adapted_qos
 
 ERROR_LEVEL = 2    # diagnostic_msgs/DiagnosticStatus.ERROR (a bytes constant in rclpy)
 
@@ -66,7 +66,8 @@ def register(subparsers) -> None:
     p.set_defaults(func=_ready)
     p = subparsers.add_parser('echo', help='print messages of a topic')
     _common(p)
-    p.add_argument('topic', help='absolute, or relative to the namespace (e.g. imu/data_raw)')
+    p.add_argument('topic', help='absolute, or relative to --namespace (imu/data_raw = /clover/imu/data_raw), '
+                                 'as in every clover command')
     p.add_argument('--once', action='store_true', help='print one message and exit')
     p.add_argument('--count', type=int, help='exit after this many messages')
     p.add_argument('--timeout', type=float, default=10.0, help='give up after S s without a message')
@@ -186,8 +187,7 @@ def _echo(args) -> int:
     with OperatorClient(args.namespace) as client:
         topic, type_name = client.resolve_topic(args.topic)
         cls = message_class(type_name)
-        best_effort = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
-        got = client.collect(cls, topic, best_effort)
+        got = client.collect(cls, topic, adapted_qos(client.node, topic))   # latched reports too
         printed = 0
         last = time.monotonic()
         while limit is None or printed < limit:

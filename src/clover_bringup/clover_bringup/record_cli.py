@@ -35,7 +35,8 @@ def register(subparsers) -> None:
         description=__doc__.split('\n\n', 1)[1], formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument('out', metavar='OUT.mcap', help='file to write (overwritten)')
     p.add_argument('--topics', nargs='+', metavar='T',
-                   help='topics to record (default: all but /rosout, /parameter_events)')
+                   help='topics to record (default: all but /rosout, /parameter_events); relative '
+                        'names are relative to the stack namespace (imu/data_raw = /clover/imu/data_raw)')
     p.add_argument('--chunk-interval', type=_positive, default=1.0, metavar='S',
                    help='close a chunk at least every S seconds (default 1): what a SIGKILL loses')
     p.add_argument('--duration', type=_positive, default=None, metavar='S',
@@ -45,6 +46,9 @@ def register(subparsers) -> None:
     p.add_argument('--expect', nargs='+', metavar='T', default=[],
                    help='topics that must be subscribed and matched before the recorder reports '
                         'ready on clover/readiness (`clover up --record` passes its nodes\' topics)')
+    p.add_argument('--namespace', metavar='NS', default=None,
+                   help='the stack namespace: the recorder node is /NS/clover_recorder and reports on '
+                        '/NS/readiness (default: /clover_recorder on /clover/readiness)')
     p.set_defaults(func=run)
 
 
@@ -82,13 +86,18 @@ def run(args) -> int:
         sys.stderr.write(f'\r{line}\x1b[K' if tty else line + '\n')
         sys.stderr.flush()
 
-    node = rclpy.create_node(NODE_NAME, context=context)
+    ns = (args.namespace or '').strip('/')
+    node = rclpy.create_node(NODE_NAME, namespace='/' + ns, context=context)
     recorder = None
     try:
-        recorder = start_recorder(node, args.out, args.topics,
+        # one rule for relative names in every clover command: relative to the stack namespace
+        stack_ns = ns or names.NAMESPACE
+        topics = None if args.topics is None else [names.qualified(t, stack_ns) for t in args.topics]
+        expect = [names.qualified(t, stack_ns) for t in args.expect]
+        recorder = start_recorder(node, args.out, topics,
                                   chunk_interval=args.chunk_interval,
-                                  compression=args.compression, on_status=show, expect=args.expect)
-        ReadinessReporter(node, recorder.readiness, topic=names.qualified(names.READINESS))
+                                  compression=args.compression, on_status=show, expect=expect)
+        ReadinessReporter(node, recorder.readiness, topic=names.qualified(names.READINESS, ns or names.NAMESPACE))
         executor = _executor(context)
         executor.add_node(node)
         deadline = None if args.duration is None else time.monotonic() + args.duration

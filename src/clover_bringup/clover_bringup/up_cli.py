@@ -9,6 +9,7 @@ them in a safe order: the driver first (it stops the reel), the recorder last.
 """
 from __future__ import annotations
 
+import argparse
 import os
 import signal
 import sys
@@ -43,6 +44,12 @@ def register(subparsers) -> None:
     p.add_argument('--record', metavar='DIR', help='record every topic to DIR/clover-<time>.mcap')
     p.add_argument('--run-dir', metavar='DIR', default=None,
                    help='where the sim pty link lives (default: a temporary directory)')
+    p.add_argument('--namespace', default=names.NAMESPACE, metavar='NS',
+                   help='the stack\'s ROS namespace (default clover): every node is started with '
+                        '-r __ns:=/NS; operator commands take the same --namespace')
+    p.add_argument('--ros-args', nargs=argparse.REMAINDER, default=[], dest='ros_args', metavar='ARG',
+                   help='the rest of the line goes to every node after the stack\'s own arguments '
+                        '(e.g. --ros-args -p wind_speed:=0.8 --log-level debug)')
     p.set_defaults(func=run)
 
 
@@ -64,30 +71,52 @@ def build_commands(args, run_dir: Path) -> list[ChildSpec]:
         raise InputError('--firmware needs --sim (it replaces the Python virtual robot)')
     if getattr(args, 'firmware', None) and not Path(args.firmware).is_file():
         raise InputError(f'firmware {args.firmware} not found (build it: make -C firmware)')
+    ns = _namespace(getattr(args, 'namespace', None) or names.NAMESPACE)
     py = sys.executable
-    ros = ['--ros-args', '--params-file', str(params)]
+    # the shipped YAML's `/**/node:` keys match in any namespace; the user's arguments come last
+    ros = ['--ros-args', '--params-file', str(params), '-r', f'__ns:=/{ns}',
+           *_ros_args(getattr(args, 'ros_args', None) or [])]
     commands = []
     if args.sim:
         link = run_dir / 'clover-pty'
         fw = ['-p', f'firmware:={Path(args.firmware).resolve()}'] if getattr(args, 'firmware', None) else []
         commands.append(ChildSpec('sim', [py, '-m', 'clover_sim.node', *ros, '-p', f'link:={link}', *fw], link,
-                                  names.qualified(names.SIM_NODE)))
+                                  names.qualified(names.SIM_NODE, ns)))
         port = str(link)
     else:
         port = args.port
     commands.append(ChildSpec('driver', [py, '-m', 'clover_driver.node', *ros, '-p', f'port:={port}'],
-                              node=names.qualified(names.DRIVER_NODE)))
+                              node=names.qualified(names.DRIVER_NODE, ns)))
     commands.append(ChildSpec('analysis', [py, '-m', 'clover_analysis.node', *ros],
-                              node=names.qualified(names.ANALYSIS_NODE)))
+                              node=names.qualified(names.ANALYSIS_NODE, ns)))
     if args.record:
         out = Path(args.record)
         out.mkdir(parents=True, exist_ok=True)
         path = out / time.strftime('clover-%Y%m%d-%H%M%S.mcap')
         topics = names.DRIVER_TOPICS + names.ANALYSIS_TOPICS + (names.SIM_TOPICS if args.sim else ())
-        commands.append(ChildSpec('record', [py, '-m', 'clover_bringup.cli', 'record', str(path), '--expect',
-                                             *[names.qualified(t) for t in topics]],
-                                  node='/' + RECORDER_NODE))
+        # the default stack's recorder is /clover_recorder (docs/interfaces.md); another stack's is /NS/...
+        rec_ns = [] if ns == names.NAMESPACE else ['--namespace', ns]
+        commands.append(ChildSpec('record', [py, '-m', 'clover_bringup.cli', 'record', str(path), *rec_ns,
+                                             '--expect', *[names.qualified(t, ns) for t in topics]],
+                                  node=names.qualified(RECORDER_NODE, '' if not rec_ns else ns)))
     return commands
+
+
+def _namespace(text: str) -> str:
+    """The namespace without slashes at its ends; InputError for an invalid ROS name."""
+    import re
+    ns = text.strip('/')
+    if not re.fullmatch(r'[A-Za-z][A-Za-z0-9_]*(/[A-Za-z][A-Za-z0-9_]*)*', ns):
+        raise InputError(f'--namespace {text!r} is not a valid ROS namespace (letters, digits, _ and /)')
+    return ns
+
+
+def _ros_args(extra: list[str]) -> list[str]:
+    """The user's --ros-args passthrough, checked: a second --ros-args or a `--` would end ours."""
+    for word in extra:
+        if word in ('--', '--ros-args'):
+            raise InputError(f'--ros-args: {word!r} inside the passthrough is not supported')
+    return list(extra)
 
 
 def run(args) -> int:
@@ -105,7 +134,8 @@ def run(args) -> int:
             def on_change(ready: bool, text: str) -> None:
                 if announced.is_set():      # after the first "ready": say every change
                     sup.say(text if not ready else text + ' (again)')
-            monitor = StackMonitor({spec.name: spec.node for spec in commands}, on_change)
+            monitor = StackMonitor({spec.name: spec.node for spec in commands}, on_change,
+                                   namespace=_namespace(args.namespace))
             for spec in commands:
                 if sup.stopping:
                     break

@@ -1,6 +1,7 @@
 # clover up --port PORT: the laboratory demonstrator over Bluetooth SPP (docs/interfaces.md).
-# One file for every node of the stack; each node reads its own block.
-/clover/clover_driver:
+# One file for every node of the stack; each node reads its own block. `/**/node:` keys match the
+# node in any namespace (`clover up --namespace NS`, `-r __ns:=/NS`).
+/**/clover_driver:
   ros__parameters:
     port: /dev/rfcomm0          # replaced by `clover up --port`
     baud: 115200
@@ -19,6 +20,6 @@
     wind_speed: 0.5             # fraction of full reel speed
     wind_max_duration: 20.0     # s
     clock_asymmetry: 0.0        # s: known (down - up) minimum delay difference of the link
-/clover/clover_analysis:
+/**/clover_analysis:
   ros__parameters:
     params_file: ''             # robot model YAML; '' = the paper's demonstrator values

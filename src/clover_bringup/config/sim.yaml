@@ -1,5 +1,5 @@
 # clover up --sim: the virtual robot on a pseudo-terminal, with the same driver and analysis.
-/clover/clover_sim:
+/**/clover_sim:
   ros__parameters:
     rate: 150.0                 # Hz IMU rate the firmware defaults to
     accel_range: 4.0            # g
@@ -9,7 +9,7 @@
     clock_drift_ppm: 40.0       # a typical crystal
     latency: 0.0                # s of extra link latency (SPP: 0.025-0.040)
     seed: 1
-/clover/clover_driver:
+/**/clover_driver:
   ros__parameters:
     port: ''                    # set by `clover up --sim` to the sim's pty link
     imu_rate: 150
@@ -19,6 +19,6 @@
     orientation_stddev: 0.02
     wind_speed: 1.0             # the virtual reel: full speed winds in ~1.4 s
     wind_max_duration: 20.0
-/clover/clover_analysis:
+/**/clover_analysis:
   ros__parameters:
     params_file: ''

@@ -34,9 +34,9 @@ from .config import DriverConfig
 from .errors import CommandTimeout, DriverConfigError, LinkDown
 from .health import fault_names, link_health
 from .link_process import LinkProcess
+from .parameters import RUNTIME_PARAMETERS, descriptor
 from .robot_link import LinkState
 
-RUNTIME_PARAMETERS = ('wind_speed', 'wind_max_duration')   # the rest is read at start
 STREAMING_WINDOW = 0.5      # s: 'streaming' while an IMU sample was published this recently
 
 RESULT_TEXT = {
@@ -57,7 +57,8 @@ class DriverNode(Node):
         defaults = DriverConfig()
         for f in fields(DriverConfig):
             try:
-                self.declare_parameter(f.name, getattr(defaults, f.name))
+                self.declare_parameter(f.name, getattr(defaults, f.name),
+                                       descriptor(f.name, getattr(defaults, f.name)))
             except (ParameterException, InvalidParameterTypeException) as exc:
                 raise DriverConfigError(f'parameter {f.name!r}: {exc}') from None
         self.config = DriverConfig(**{n: self.get_parameter(n).value for n in DriverConfig.names()})

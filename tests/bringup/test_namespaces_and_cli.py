@@ -1,0 +1,86 @@
+"""Two robots side by side in two namespaces, and the ros2cli-style commands on them.
+
+`clover up --namespace NS` starts every node with `-r __ns:=/NS`; the shipped YAML's `/**/node:`
+keys must still reach each node (wind_speed 1.0 and the sim's clock_offset 3.0 from sim.yaml, not
+the code defaults 0.5 and 0.0), and `--ros-args ...` passes through to the nodes. Then: echo of a
+latched topic (QoS adapted to the publisher), hz, param get/set/describe, node list, bag info.
+"""
+import json
+
+import pytest
+
+from ..ros_harness import CLI, NodeProcess, clover, ros_domain, ros_env, wait_until
+
+
+def param(domain, *args):
+    r = clover(domain, 'param', *args, '--json')
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout)
+
+
+def test_two_namespaced_stacks_keep_their_parameters(tmp_path):
+    domain = ros_domain()
+    env = ros_env(domain)
+    one = NodeProcess([*CLI, 'up', '--sim', '--namespace', 'robot1', '--run-dir', str(tmp_path / 'r1')], env)
+    two = NodeProcess([*CLI, 'up', '--sim', '--namespace', '/robot2', '--run-dir', str(tmp_path / 'r2'),
+                       '--record', str(tmp_path / 'rec'), '--ros-args', '-p', 'wind_speed:=0.7'], env)
+    with one, two:
+        for stack in (one, two):
+            wait_until(lambda: '[up] ready:' in stack.output() or not stack.alive(), 120, 'clover up ready')
+            assert stack.alive(), stack.output()[-3000:]
+        # the shipped parameters reached both drivers and sims; the passthrough only robot2's
+        assert param(domain, 'get', '/robot1/clover_driver', 'wind_speed')['value'] == 1.0
+        assert param(domain, 'get', 'clover_driver', 'wind_speed', '--namespace', 'robot2')['value'] == 0.7
+        for ns in ('robot1', 'robot2'):
+            assert param(domain, 'get', f'/{ns}/clover_sim', 'clock_offset')['value'] == 3.0
+            assert param(domain, 'get', f'/{ns}/clover_driver', 'port')['value'].endswith(f'r{ns[-1]}/clover-pty')
+
+        for ns in ('robot1', 'robot2'):
+            r = clover(domain, 'jump', '--namespace', ns, '--json')
+            assert r.returncode == 0, (ns, r.stderr)
+            assert 0.5 < json.loads(r.stdout)['flight_time'] < 0.7
+        # the report is latched (transient local): a late `echo --once` gets it at once
+        r = clover(domain, 'echo', 'jump/report', '--namespace', 'robot1', '--once', '--json', '--timeout', '5')
+        assert r.returncode == 0, r.stderr
+        assert json.loads(r.stdout)['name'].startswith('/robot1/') or 'jump' in r.stdout
+
+        r = clover(domain, 'hz', 'imu/data_raw', '--namespace', 'robot2', '--duration', '3', '--json')
+        assert r.returncode == 0, r.stderr
+        rate = json.loads(r.stdout.splitlines()[-1])
+        assert rate['topic'] == '/robot2/imu/data_raw' and 120 < rate['rate_hz'] < 180, rate
+
+        d = param(domain, 'describe', '/robot1/clover_driver', 'wind_speed')
+        assert d['range']['min'] == 0.0 and d['range']['max'] == 1.0 and not d['read_only'] and d['description']
+        text = clover(domain, 'param', 'describe', '/robot1/clover_driver', 'wind_speed')
+        assert 'Min value: 0.0' in text.stdout and 'Max value: 1.0' in text.stdout, text.stdout + text.stderr
+        assert param(domain, 'describe', '/robot1/clover_driver', 'port')['read_only']
+        assert param(domain, 'set', '/robot1/clover_driver', 'wind_speed', '0.9')['success']
+        assert param(domain, 'get', '/robot1/clover_driver', 'wind_speed')['value'] == 0.9
+        r = clover(domain, 'param', 'set', '/robot1/clover_driver', 'imu_rate', '200')
+        assert r.returncode == 1 and 'read-only' in r.stderr, r.stderr
+        r = clover(domain, 'param', 'get', '/robot1/clover_driver', 'no_such')
+        assert r.returncode == 2 and 'no parameter' in r.stderr
+        assert 'wind_speed' in param(domain, 'list', '/robot2/clover_driver')
+
+        nodes = json.loads(clover(domain, 'node', 'list', '--json').stdout)
+        for n in ('/robot1/clover_driver', '/robot2/clover_driver', '/robot1/clover_sim',
+                  '/robot2/clover_analysis', '/robot2/clover_recorder'):
+            assert n in nodes, nodes
+    assert one.proc.returncode == 0 and two.proc.returncode == 0, two.output()[-2000:]
+
+    recordings = list((tmp_path / 'rec').glob('clover-*.mcap'))
+    assert len(recordings) == 1
+    r = clover(domain, 'bag', 'info', str(recordings[0]), '--json')
+    assert r.returncode == 0, r.stderr
+    info = json.loads(r.stdout)
+    counts = {t['name']: t['count'] for t in info['topics']}
+    assert counts.get('/robot2/imu/data_raw', 0) > 100 and '/robot1/imu/data_raw' not in counts, counts
+    assert info['messages'] == sum(counts.values()) and info['duration_s'] > 1
+    text = clover(domain, 'bag', 'info', str(recordings[0])).stdout
+    assert 'Topic: /robot2/imu/data_raw' in text and 'Type: sensor_msgs/msg/Imu' in text
+
+
+@pytest.mark.parametrize('bad', ['9robot', 'a b', 'robot//x'])
+def test_bad_namespace_is_input_error(bad):
+    r = clover(ros_domain(), 'up', '--sim', '--namespace', bad)
+    assert r.returncode == 2 and 'not a valid ROS namespace' in r.stderr, r.stderr
