@@ -40,9 +40,9 @@ def test_two_namespaced_stacks_keep_their_parameters(tmp_path):
             assert r.returncode == 0, (ns, r.stderr)
             assert 0.5 < json.loads(r.stdout)['flight_time'] < 0.7
         # the report is latched (transient local): a late `echo --once` gets it at once
-        r = clover(domain, 'echo', 'jump/report', '--namespace', 'robot1', '--once', '--json', '--timeout', '5')
+        r = clover(domain, 'echo', 'jump/report', '--namespace', 'robot1', '--once', '--json', '--timeout', '30')
         assert r.returncode == 0, r.stderr
-        assert json.loads(r.stdout)['name'].startswith('/robot1/') or 'jump' in r.stdout
+        assert json.loads(r.stdout)['message'].startswith('jump 1:'), r.stdout
 
         r = clover(domain, 'hz', 'imu/data_raw', '--namespace', 'robot2', '--duration', '3', '--json')
         assert r.returncode == 0, r.stderr

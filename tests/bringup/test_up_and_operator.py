@@ -129,6 +129,7 @@ def test_bad_up_arguments():
 
 def test_every_command_has_help():
     for cmd in ('up', 'ping', 'status', 'arm', 'disarm', 'wind', 'stop', 'estop', 'redock', 'echo',
-                'topics', 'jump', 'demo', 'model', 'sim', 'analyze', 'record', 'replay', 'bag'):
+                'topics', 'jump', 'demo', 'model', 'sim', 'analyze', 'record', 'replay', 'bag', 'hz', 'param',
+                'node'):
         r = subprocess.run([*CLI, cmd, '--help'], capture_output=True, text=True, timeout=60)
         assert r.returncode == 0 and 'usage: clover' in r.stdout, (cmd, r.stderr)
