@@ -37,7 +37,7 @@ def test_two_namespaced_stacks_keep_their_parameters(tmp_path):
 
         for ns in ('robot1', 'robot2'):
             r = clover(domain, 'jump', '--namespace', ns, '--json')
-            assert r.returncode == 0, (ns, r.stderr)
+            assert r.returncode == 0, (ns, r.stderr, (one if ns == 'robot1' else two).output()[-3000:])
             assert 0.5 < json.loads(r.stdout)['flight_time'] < 0.7
         # the report is latched (transient local): a late `echo --once` gets it at once
         r = clover(domain, 'echo', 'jump/report', '--namespace', 'robot1', '--once', '--json', '--timeout', '30')
@@ -74,6 +74,7 @@ def test_two_namespaced_stacks_keep_their_parameters(tmp_path):
     assert r.returncode == 0, r.stderr
     info = json.loads(r.stdout)
     counts = {t['name']: t['count'] for t in info['topics']}
+    # a namespaced stack records its own topics only, not its neighbour's
     assert counts.get('/robot2/imu/data_raw', 0) > 100 and '/robot1/imu/data_raw' not in counts, counts
     assert info['messages'] == sum(counts.values()) and info['duration_s'] > 1
     text = clover(domain, 'bag', 'info', str(recordings[0])).stdout

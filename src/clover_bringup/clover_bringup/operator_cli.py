@@ -143,7 +143,12 @@ def _status(args) -> int:
                         return st
             return None
         st = wait_for(driver_status, args.timeout)
-        wait_for(lambda: reports, 1.0)   # the last report (transient local) comes with discovery
+        # the last report (transient local) comes once matched to the analysis node's publisher:
+        # wait for that match (a loaded machine may take seconds), then briefly for the report
+        report_sub = next(s for s in client.node.subscriptions if s.topic_name.endswith('/' + names.JUMP_REPORT))
+        if client.node.count_publishers(report_sub.topic_name) and \
+                wait_for(lambda: reports or report_sub.get_publisher_count() > 0, args.timeout):
+            wait_for(lambda: reports, 1.0)
     if st is None:
         return _print_result(args, False, 'no driver diagnostics (is `clover up` running in this ROS domain?)')
     values = {kv.key: kv.value for kv in st.values}

@@ -200,12 +200,14 @@ class OperatorClient:
         return dict(self.node.get_topic_names_and_types())
 
     def resolve_topic(self, topic: str, wait: float = 5.0) -> tuple[str, str]:
-        """(absolute name, type) of `topic` (absolute, or relative to the namespace)."""
+        """(absolute name, type) of `topic` (absolute, or relative to the namespace), once a
+        publisher of it is discovered."""
         full = names.qualified(topic, self.namespace)
         deadline = time.monotonic() + wait
         while True:
             types = dict(self.node.get_topic_names_and_types())
-            if full in types and types[full]:
+            # a publisher, not just a subscriber, must be known: the QoS is chosen from publishers
+            if full in types and types[full] and self.node.count_publishers(full) > 0:
                 return full, types[full][0]
             if time.monotonic() > deadline:
                 raise UnknownTopic(f'no topic {full} (see `clover topics`)')

@@ -95,9 +95,11 @@ def build_commands(args, run_dir: Path) -> list[ChildSpec]:
         path = out / time.strftime('clover-%Y%m%d-%H%M%S.mcap')
         topics = names.DRIVER_TOPICS + names.ANALYSIS_TOPICS + (names.SIM_TOPICS if args.sim else ())
         # the default stack's recorder is /clover_recorder (docs/interfaces.md); another stack's is /NS/...
-        rec_ns = [] if ns == names.NAMESPACE else ['--namespace', ns]
+        # (and records only its own topics, not those of a neighbouring stack in the same domain)
+        own = [names.qualified(t, ns) for t in topics]
+        rec_ns = [] if ns == names.NAMESPACE else ['--namespace', ns, '--topics', *own]
         commands.append(ChildSpec('record', [py, '-m', 'clover_bringup.cli', 'record', str(path), *rec_ns,
-                                             '--expect', *[names.qualified(t, ns) for t in topics]],
+                                             '--expect', *own],
                                   node=names.qualified(RECORDER_NODE, '' if not rec_ns else ns)))
     return commands
 
