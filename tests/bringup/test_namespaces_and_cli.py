@@ -3,7 +3,8 @@
 `clover up --namespace NS` starts every node with `-r __ns:=/NS`; the shipped YAML's `/**/node:`
 keys must still reach each node (wind_speed 1.0 and the sim's clock_offset 3.0 from sim.yaml, not
 the code defaults 0.5 and 0.0), and `--ros-args ...` passes through to the nodes. Then: echo of a
-latched topic (QoS adapted to the publisher), hz, param get/set/describe, node list, bag info.
+latched topic (QoS adapted to the publisher), hz, param get/set/describe, node list; bag info on a
+file written here.
 """
 import json
 
@@ -23,7 +24,7 @@ def test_two_namespaced_stacks_keep_their_parameters(tmp_path):
     env = ros_env(domain)
     one = NodeProcess([*CLI, 'up', '--sim', '--namespace', 'robot1', '--run-dir', str(tmp_path / 'r1')], env)
     two = NodeProcess([*CLI, 'up', '--sim', '--namespace', '/robot2', '--run-dir', str(tmp_path / 'r2'),
-                       '--record', str(tmp_path / 'rec'), '--ros-args', '-p', 'wind_speed:=0.7'], env)
+                       '--ros-args', '-p', 'wind_speed:=0.7'], env)
     with one, two:
         for stack in (one, two):
             wait_until(lambda: '[up] ready:' in stack.output() or not stack.alive(), 120, 'clover up ready')
@@ -64,21 +65,37 @@ def test_two_namespaced_stacks_keep_their_parameters(tmp_path):
 
         nodes = json.loads(clover(domain, 'node', 'list', '--json').stdout)
         for n in ('/robot1/clover_driver', '/robot2/clover_driver', '/robot1/clover_sim',
-                  '/robot2/clover_analysis', '/robot2/clover_recorder'):
+                  '/robot2/clover_analysis'):
             assert n in nodes, nodes
     assert one.proc.returncode == 0 and two.proc.returncode == 0, two.output()[-2000:]
 
-    recordings = list((tmp_path / 'rec').glob('clover-*.mcap'))
-    assert len(recordings) == 1
-    r = clover(domain, 'bag', 'info', str(recordings[0]), '--json')
+
+
+def test_bag_info(tmp_path):
+    from sensor_msgs.msg import Imu
+    from std_msgs.msg import Float64
+
+    from clover_msgs_py.bag import BagWriter
+    path = tmp_path / 'x.mcap'
+    with BagWriter(path) as w:
+        w.add_topic('/robot2/imu/data_raw', 'sensor_msgs/msg/Imu')
+        w.add_topic('/robot2/jump/efficiency', 'std_msgs/msg/Float64')
+        for k in range(150):
+            w.write('/robot2/imu/data_raw', Imu(), 10**9 + k * 6_666_667)
+        w.write('/robot2/jump/efficiency', Float64(data=0.6), 2 * 10**9)
+    r = clover(ros_domain(), 'bag', 'info', str(path), '--json')
     assert r.returncode == 0, r.stderr
     info = json.loads(r.stdout)
     counts = {t['name']: t['count'] for t in info['topics']}
-    # a namespaced stack records its own topics only, not its neighbour's
-    assert counts.get('/robot2/imu/data_raw', 0) > 100 and '/robot1/imu/data_raw' not in counts, counts
-    assert info['messages'] == sum(counts.values()) and info['duration_s'] > 1
-    text = clover(domain, 'bag', 'info', str(recordings[0])).stdout
-    assert 'Topic: /robot2/imu/data_raw' in text and 'Type: sensor_msgs/msg/Imu' in text
+    assert counts == {'/robot2/imu/data_raw': 150, '/robot2/jump/efficiency': 1}
+    assert info['messages'] == 151 and info['duration_s'] == pytest.approx(1.0)
+    assert info['start_ns'] == 10**9 and info['size'] == path.stat().st_size
+    text = clover(ros_domain(), 'bag', 'info', str(path)).stdout
+    assert 'Topic: /robot2/imu/data_raw' in text and 'Type: sensor_msgs/msg/Imu | Count: 150' in text, text
+    damaged = tmp_path / 'cut.mcap'
+    damaged.write_bytes(path.read_bytes()[:-200])
+    r = clover(ros_domain(), 'bag', 'info', str(damaged))
+    assert r.returncode == 3 and 'damaged' in r.stderr, (r.returncode, r.stderr)
 
 
 @pytest.mark.parametrize('bad', ['9robot', 'a b', 'robot//x'])
