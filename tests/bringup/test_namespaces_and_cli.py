@@ -63,10 +63,12 @@ def test_two_namespaced_stacks_keep_their_parameters(tmp_path):
         assert r.returncode == 2 and 'no parameter' in r.stderr
         assert 'wind_speed' in param(domain, 'list', '/robot2/clover_driver')
 
-        nodes = json.loads(clover(domain, 'node', 'list', '--json').stdout)
-        for n in ('/robot1/clover_driver', '/robot2/clover_driver', '/robot1/clover_sim',
-                  '/robot2/clover_analysis'):
-            assert n in nodes, nodes
+        # a snapshot of discovery: on a loaded machine a node may be seen only in a later one
+        want = {'/robot1/clover_driver', '/robot2/clover_driver', '/robot1/clover_sim', '/robot2/clover_analysis'}
+        seen = []
+        wait_until(lambda: want <= set(seen.append(json.loads(clover(domain, 'node', 'list', '--json').stdout))
+                                       or seen[-1]), 60, 'node list')
+        assert '/robot1/clover_up' in seen[-1]
     assert one.proc.returncode == 0 and two.proc.returncode == 0, two.output()[-2000:]
 
 
