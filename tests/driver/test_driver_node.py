@@ -140,8 +140,9 @@ def test_link_down_services_fail_and_diagnostics_say_so(domain, tmp_path):
 
 
 @pytest.mark.parametrize('param, reason', [
-    ('imu_rate:=5000', 'imu_rate must be 1..1000 Hz'),
-    ('wind_speed:=2.0', 'wind_speed must be in (0, 1]'),
+    ('imu_rate:=5000', 'Parameter imu_rate out of range. Min: 1, Max: 1000'),   # descriptor (rclpy)
+    ('wind_speed:=2.0', 'Parameter wind_speed out of range'),
+    ('wind_speed:=0.0', 'wind_speed must be in (0, 1]'),             # in the range, at its open end
     ('baud:=fast', "parameter 'baud'"),
 ])
 def test_invalid_parameters_refuse_to_start(domain, param, reason):

@@ -161,9 +161,9 @@ BAD_START = [
     ('wind_speed:=fast', "parameter 'wind_speed'"),          # str for a double
     ('imu_rate:=150.5', "parameter 'imu_rate'"),             # double for an integer
     ('link_timeout:=true', "parameter 'link_timeout'"),      # bool for a double
-    ('heartbeat_rate:=1.0', 'heartbeat_rate must be 4..100 Hz'),
+    ('heartbeat_rate:=1.0', 'Parameter heartbeat_rate out of range'),   # the descriptor's range (rclpy)
     ('reconnect_min:=-1.0', 'need 0 < reconnect_min <= reconnect_max'),
-    ('wind_max_duration:=100.0', 'wind_max_duration must be 0.001..65.535 s'),
+    ('wind_max_duration:=100.0', 'Parameter wind_max_duration out of range'),
     ('diagnostics_rate:=0.0', 'diagnostics_rate must be in (0, 50] Hz'),
     ('link_timeout:=nan', 'must be finite'),
 ]
