@@ -224,7 +224,8 @@ def test_the_model_is_pure_numpy_scipy(modules):
            for imp in imports
            if top(imp.target) not in stdlib | MODEL_THIRD_PARTY | {'clover_model'}
            and not imp.target.startswith('clover_msgs_py.errors')
-           and not imp.target.startswith('clover_msgs_py.cli')]
+           and not imp.target.startswith('clover_msgs_py.cli')
+           and not imp.target.startswith('clover_msgs_py.share')]
     assert bad == []
 
 

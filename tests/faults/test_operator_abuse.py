@@ -161,9 +161,9 @@ BAD_START = [
     ('wind_speed:=fast', "parameter 'wind_speed'"),          # str for a double
     ('imu_rate:=150.5', "parameter 'imu_rate'"),             # double for an integer
     ('link_timeout:=true', "parameter 'link_timeout'"),      # bool for a double
-    ('heartbeat_rate:=1.0', 'heartbeat_rate must be 4..100 Hz'),
+    ('heartbeat_rate:=1.0', 'Parameter heartbeat_rate out of range'),   # the descriptor's range (rclpy)
     ('reconnect_min:=-1.0', 'need 0 < reconnect_min <= reconnect_max'),
-    ('wind_max_duration:=100.0', 'wind_max_duration must be 0.001..65.535 s'),
+    ('wind_max_duration:=100.0', 'Parameter wind_max_duration out of range'),
     ('diagnostics_rate:=0.0', 'diagnostics_rate must be in (0, 50] Hz'),
     ('link_timeout:=nan', 'must be finite'),
 ]
@@ -194,10 +194,13 @@ def test_bad_parameters_at_start_and_at_runtime():
                 ros.set_parameters('clover_driver', {name: value})
         # nothing changed: the robot winds at the configured speed
         assert ros.call(Trigger, 'arm').success
-        # right-typed but out of range, or a start-only parameter: refused with the reason
-        with pytest.raises(OperationError, match=r'wind_speed must be in \(0, 1\]'):
+        # right-typed but out of range, or a start-only parameter: refused with the reason (rclpy's,
+        # from the descriptor's range and read_only; the node's own for the open end of (0, 1])
+        with pytest.raises(OperationError, match=r'Parameter wind_speed out of range'):
             ros.set_parameters('clover_driver', {'wind_speed': 5.0})
-        with pytest.raises(OperationError, match='read at start only'):
+        with pytest.raises(OperationError, match=r'wind_speed must be in \(0, 1\]'):
+            ros.set_parameters('clover_driver', {'wind_speed': 0.0})
+        with pytest.raises(OperationError, match='read-only parameter: imu_rate'):
             ros.set_parameters('clover_driver', {'imu_rate': 200})
         ros.set_parameters('clover_driver', {'wind_speed': 0.5})
         r = ros.call(Trigger, 'wind')

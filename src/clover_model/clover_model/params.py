@@ -3,12 +3,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Mapping
 
 import yaml
+
+from clover_msgs_py.share import share_file
 
 from .errors import ParameterError
 
@@ -109,8 +110,8 @@ def _check(name: str, value: Any) -> float:
 
 def default_params_path() -> Path:
     """The installed demonstrator.yaml, or the source tree's copy when running from src/."""
-    installed = Path(sys.prefix) / 'share' / 'clover_model' / 'config' / CONFIG_NAME
-    if installed.is_file():
+    installed = share_file('clover_model', 'config', CONFIG_NAME)
+    if installed is not None:
         return installed
     return Path(__file__).resolve().parents[2] / 'config' / CONFIG_NAME
 
