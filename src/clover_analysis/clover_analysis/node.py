@@ -17,6 +17,7 @@ from sensor_msgs.msg import Imu, TimeReference
 from std_msgs.msg import Float64
 
 from clover_msgs_py.contract import names, qos
+from clover_msgs_py.contract.executor import light_executor, spin_light
 from clover_msgs_py.contract.convert import event_message, ns_from_time, report_status
 from clover_msgs_py.contract.readiness import ReadinessReporter
 from clover_msgs_py.errors import CloverError
@@ -86,8 +87,10 @@ def main(args=None) -> int:
         print(f'clover_analysis_node: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
+    executor = light_executor(node.context)      # no wait set rebuilt per IMU sample
+    executor.add_node(node)
     try:
-        rclpy.spin(node)
+        spin_light(executor, node.context)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -1,0 +1,30 @@
+"""The executor for the stack's high-rate subscribers (the recorder, the analysis node).
+
+rclpy's SingleThreadedExecutor rebuilds its wait set in Python for every message: at 150 Hz
+IMU (300+ messages/s for the recorder) that was most of those nodes' CPU (bench/resources.py).
+rclpy's EventsExecutor (C++, `rclpy.experimental`) takes each message from the middleware's
+new-message callback instead, with no wait set. It picks up entities created while it spins
+(a topic the recorder discovers later: tests/bringup/test_record_replay.py,
+test_topic_appearing_while_recording_loses_nothing), and it has no guard conditions, which
+these nodes do not use. Where it is missing (an older rclpy) the SingleThreadedExecutor is used.
+"""
+from __future__ import annotations
+
+
+def light_executor(context=None):
+    """An EventsExecutor on `context` (default context if None), else a SingleThreadedExecutor."""
+    try:
+        from rclpy.experimental import EventsExecutor
+    except ImportError:      # rclpy before 7.1.x: no EventsExecutor
+        from rclpy.executors import SingleThreadedExecutor
+        return SingleThreadedExecutor(context=context)
+    return EventsExecutor(context=context)
+
+
+def spin_light(executor, context, stop=None, period: float = 0.1) -> None:
+    """Spin `executor` until `context` shuts down (or the Event `stop` is set).
+
+    In slices of `period` s: the EventsExecutor's spin() without a timeout busy-waits on the
+    clock in rclpy 7.1.6 (a whole core, measured), spin_once with a timeout does not."""
+    while context.ok() and (stop is None or not stop.is_set()):
+        executor.spin_once(timeout_sec=period)
