@@ -454,3 +454,78 @@ def test_replay_loop_until_sigint(tmp_path):
     assert code == 0, player.log_path.read_text()
     values = [int(m.linear_acceleration.x) for m in got]
     assert values[:30] == list(range(10)) * 3
+
+
+LATE_PUBLISHER = r'''
+import sys, time, rclpy
+from sensor_msgs.msg import Imu, TimeReference
+from clover_msgs_py.contract import qos
+name, n_imu = sys.argv[1], int(sys.argv[2])
+rclpy.init()
+node = rclpy.create_node(f'late_{name}', namespace='late')
+ev = node.create_publisher(TimeReference, f'{name}/events', qos.EVENTS)
+for k in range(5):                     # latched before anyone subscribes
+    e = TimeReference()
+    e.source = f'event_{k}'
+    ev.publish(e)
+imu = node.create_publisher(Imu, f'{name}/imu', qos.SENSOR_PUB)
+matched = None
+start = time.monotonic()
+for n in range(n_imu):
+    if matched is None and imu.get_subscription_count() > 0:
+        matched = n
+        print('MATCHED', n, flush=True)
+    m = Imu()
+    m.header.stamp = node.get_clock().now().to_msg()
+    m.linear_acceleration.x = float(n)
+    imu.publish(m)
+    delay = start + (n + 1) / 150 - time.monotonic()
+    if delay > 0:
+        time.sleep(delay)
+print('DONE', flush=True)
+try:
+    while rclpy.ok():                  # stay: the recorder keeps its match until it has all
+        time.sleep(0.1)
+except KeyboardInterrupt:
+    pass
+'''
+
+
+def test_topics_appearing_while_recording_lose_nothing(tmp_path):
+    """`clover record --topics` spinning before any of its topics exists: publisher A appears,
+    then B while A streams (subscribed while messages flow). Every IMU sample published once the
+    publisher saw the match is recorded, in order, and the 5 latched events each sent before the
+    recorder knew the topic (transient local) are in the file."""
+    path = tmp_path / 'late.mcap'
+    env = ros_env(ros_domain())
+    n_imu = 900
+    topics = [f'/late/{x}/{t}' for x in ('a', 'b') for t in ('imu', 'events')]
+    rec = NodeProcess(clover('record', str(path), '--topics', *topics), env)
+    pubs: dict[str, NodeProcess] = {}
+
+    def matched(name: str) -> int | None:
+        out = pubs[name].output() if name in pubs else ''
+        return int(out.split('MATCHED ', 1)[1].split()[0]) if 'MATCHED ' in out else None
+    try:
+        wait_until(lambda: recorded_count(rec) >= 0, 15, 'the recorder to start')
+        pubs['a'] = NodeProcess([sys.executable, '-c', LATE_PUBLISHER, 'a', str(n_imu)], env)
+        wait_until(lambda: matched('a') is not None, 30, 'publisher a matched by the recorder')
+        wait_until(lambda: recorded_count(rec) > 0, 15, 'the recorder writing a')
+        pubs['b'] = NodeProcess([sys.executable, '-c', LATE_PUBLISHER, 'b', str(n_imu)], env)
+        wait_until(lambda: all('DONE' in p.output() for p in pubs.values()), 60, 'both publishers done')
+        assert matched('b') is not None, pubs['b'].output()
+        expected = sum(n_imu - matched(x) + 5 for x in pubs)
+        wait_until(lambda: recorded_count(rec) >= expected, 30, f'the recorder to have {expected} messages')
+        assert rec.stop(signal.SIGINT) == 0, rec.output()
+    finally:
+        rec.stop()
+        for p in pubs.values():
+            p.stop()
+    msgs = decode_ours(path)
+    for name in ('a', 'b'):
+        imu = [int(m.linear_acceleration.x) for t, _, m in msgs if t == f'/late/{name}/imu']
+        events = [m.source for t, _, m in msgs if t == f'/late/{name}/events']
+        first = matched(name)
+        assert imu and imu[0] <= first, (name, first, imu[:3])
+        assert imu == list(range(imu[0], n_imu)), f'{name}: IMU samples lost or reordered'
+        assert events == [f'event_{k}' for k in range(5)], (name, events)

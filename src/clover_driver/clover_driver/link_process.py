@@ -29,7 +29,7 @@ from multiprocessing.connection import Connection
 from types import SimpleNamespace
 from typing import Callable
 
-from clover_msgs_py.protocol import DeframerStats, HelloReply, Message, Result
+from clover_msgs_py.protocol import DeframerStats, HelloReply, ImuSample, Message, Result
 from clover_msgs_py.sched import raise_priority
 
 from .config import DriverConfig
@@ -39,6 +39,7 @@ from .session import (CommandDone, HelloOut, ImuOut, LinkOut, LinkState, LinkSta
                       StatusOut)
 
 SNAPSHOT_EVERY = 0.25        # s between diagnostics snapshots from the child
+IMU_TAG = 'i'                # (IMU_TAG, stamp_ns, ImuSample field values): an ImuOut on the pipe
 PR_SET_PDEATHSIG = 1
 
 
@@ -96,6 +97,9 @@ def _child_main(fd: int) -> None:
                     err = ev.pending.error
                     out.append(('done', token, ev.pending.result,
                                 None if err is None else (type(err).__name__, str(err))))
+            elif type(ev) is ImuOut:
+                # 150 Hz: plain values pickle in a tenth of the dataclasses' time (measured)
+                out.append((IMU_TAG, ev.stamp_ns, tuple(ev.sample.__dict__.values())))
             else:
                 out.append(ev)
         now = time.monotonic()
@@ -278,6 +282,13 @@ class LinkProcess:
                 break
             for ev in batch:
                 if isinstance(ev, tuple):
+                    if ev[0] == IMU_TAG:
+                        try:
+                            listener.on_imu(ImuSample(*ev[2]), ev[1])
+                        except Exception:   # noqa: BLE001 - as below
+                            self.stats.handler_errors += 1
+                            logging.getLogger(__name__).exception('error while handling ImuSample')
+                        continue
                     if ev[0] == 'stopped':
                         self._stopped.set()
                         return

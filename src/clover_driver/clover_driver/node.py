@@ -25,7 +25,8 @@ from std_srvs.srv import SetBool, Trigger
 from clover_msgs_py.contract import names, qos
 from clover_msgs_py.contract.readiness import ReadinessReporter
 from clover_msgs_py.contract.stopping import spin_until, stop_on_signals
-from clover_msgs_py.contract.convert import (ImuConverter, ImuNoise, mag_message, robot_event_message,
+from clover_msgs_py.contract.imu_cdr import ImuCdr
+from clover_msgs_py.contract.convert import (ImuNoise, mag_message, robot_event_message,
                                              temperature_message, time_from_ns)
 from clover_msgs_py.protocol import (ArmCmd, DisarmCmd, EstopCmd, Event, ImuAux, ImuSample, ReelStop,
                                      ReelWind, Result, RobotState, Status, StreamConfig, StreamField)
@@ -64,7 +65,7 @@ class DriverNode(Node):
         self.add_on_set_parameters_callback(self._check_parameters)
         self.noise = ImuNoise(self.config.linear_acceleration_stddev, self.config.angular_velocity_stddev,
                               self.config.orientation_stddev, self.config.magnetic_field_stddev)
-        self._imu_converter = ImuConverter(self.config.frame_id, self.noise)
+        self._imu_cdr = ImuCdr(self.config.frame_id, self.noise)     # serialized: no Imu objects
         self._pub_raw = self.create_publisher(Imu, names.IMU_DATA_RAW, qos.SENSOR_PUB)
         self._pub_data = self.create_publisher(Imu, names.IMU_DATA, qos.SENSOR_PUB)
         self._pub_mag = self.create_publisher(MagneticField, names.IMU_MAG, qos.SENSOR_PUB)
@@ -106,7 +107,7 @@ class DriverNode(Node):
     # ---- LinkListener (called on the link's I/O thread) ---------------------------------
 
     def on_imu(self, sample: ImuSample, stamp_ns: int) -> None:
-        raw, data = self._imu_converter(sample, stamp_ns)
+        raw, data = self._imu_cdr(sample, stamp_ns)
         self._pub_raw.publish(raw)
         self._pub_data.publish(data)
         self._last_imu = time.monotonic()

@@ -1,0 +1,48 @@
+"""ImuCdr: the driver's serialized imu/data_raw and imu/data equal rclpy's serialization of the
+messages ImuConverter builds, byte for byte (but the alignment padding after frame_id, which
+rclpy leaves uninitialised: we write zeros), for any sample (hypothesis) and frame id length."""
+from __future__ import annotations
+
+from hypothesis import given, settings, strategies as st
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import Imu
+
+from clover_msgs_py.contract.convert import ImuConverter, ImuNoise
+from clover_msgs_py.contract.imu_cdr import ImuCdr
+from clover_msgs_py.protocol import ImuSample
+
+i16 = st.integers(-32768, 32767)
+samples = st.builds(ImuSample, st.integers(0, 2**32 - 1), i16, i16, i16, i16, i16, i16, i16, i16, i16, i16,
+                    st.integers(0, 255))
+NOISE = ImuNoise(0.08, 0.003, 0.02, 1e-6)
+
+
+def same_cdr(ours: bytes, theirs: bytes, frame_id: str) -> bool:
+    end = 4 + 12 + len(frame_id.encode()) + 1                # encapsulation, stamp, length, frame id
+    pad = -(end - 4) % 8
+    assert ours[end:end + pad] == bytes(pad)
+    return len(ours) == len(theirs) and ours[:end] == theirs[:end] and ours[end + pad:] == theirs[end + pad:]
+
+
+@settings(max_examples=300, deadline=None)
+@given(samples, st.integers(0, (2**31 - 1) * 10**9 + 999_999_999), st.sampled_from(['imu_link', 'i', 'imu', 'a_longer_frame_id', '']))
+def test_same_bytes_as_rclpy(sample, stamp_ns, frame_id):
+    raw, data = ImuConverter(frame_id, NOISE)(sample, stamp_ns)
+    raw_b, data_b = ImuCdr(frame_id, NOISE)(sample, stamp_ns)
+    assert same_cdr(raw_b, serialize_message(raw), frame_id)
+    assert same_cdr(data_b, serialize_message(data), frame_id)
+    assert deserialize_message(data_b, Imu) == data
+
+
+def test_orientation_reported_then_not():
+    """A sample without orientation after one with it: imu/data says 'not reported' again."""
+    conv, cdr = ImuConverter('imu_link', NOISE), ImuCdr('imu_link', NOISE)
+    with_q = ImuSample(1, 16384, 0, 0, 0, 1, 2, 3, 4, 5, 6, 0)
+    without = ImuSample(2, 0, 0, 0, 0, 1, 2, 3, 4, 5, 6, 0)
+    for s in (with_q, without, with_q):
+        raw, data = conv(s, 10**18)
+        raw_b, data_b = cdr(s, 10**18)
+        assert same_cdr(raw_b, serialize_message(raw), 'imu_link')
+        assert same_cdr(data_b, serialize_message(data), 'imu_link')
+    msg = deserialize_message(cdr(without, 10**18)[1], Imu)
+    assert msg.orientation_covariance[0] == -1.0 and msg.orientation.w == 0.0
