@@ -63,3 +63,21 @@ def test_streaming_equals_offline_in_batches():
     assert [e.kind for e in events] == ['latch_release', 'takeoff', 'landing'] * 3
     # each event is emitted before the end of the jump's data: take-off while still in flight
     assert all(e.report is not None for e in events if e.kind == 'landing')
+
+
+def test_streaming_one_sample_at_a_time_equals_batches():
+    """feed() (plain-Python quiet path, lazy trim) gives the same events and reports, at the same
+    samples, as feed_many in batches, on jumps with handling (push candidates that are not jumps)
+    between them."""
+    st0, a0, sat0 = handling(60.0, seed=11)
+    st1, a1, sat1 = arrays(session(3, seed=7))
+    st1 = st1 - st1[0] + st0[-1] + 10_000_000
+    st, a, sat = np.concatenate([st0, st1]), np.concatenate([a0, a1]), np.concatenate([sat0, sat1])
+    one, many = StreamingDetector(FIG), StreamingDetector(FIG)
+    by_one, by_many = [], []
+    for i in range(len(st)):
+        by_one += [(i, e) for e in one.feed(int(st[i]), a[i].tolist(), bool(sat[i]))]
+        by_many += [(i, e) for e in many.feed_many(st[i:i + 1], a[i:i + 1], sat[i:i + 1])]
+    assert by_one == by_many and len(one.reports) == 3
+    assert one.finish() == many.finish() and one.reports == many.reports
+    assert one._hi - one._lo < 2000          # the lazy trim still bounds the buffer

@@ -17,7 +17,6 @@ from sensor_msgs.msg import Imu, TimeReference
 from std_msgs.msg import Float64
 
 from clover_msgs_py.contract import names, qos
-from clover_msgs_py.contract.executor import light_executor, spin_light
 from clover_msgs_py.contract.convert import event_message, ns_from_time, report_status
 from clover_msgs_py.contract.readiness import ReadinessReporter
 from clover_msgs_py.errors import CloverError
@@ -87,10 +86,11 @@ def main(args=None) -> int:
         print(f'clover_analysis_node: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    executor = light_executor(node.context)      # no wait set rebuilt per IMU sample
-    executor.add_node(node)
+    # rclpy's SingleThreadedExecutor: on the EventsExecutor (clover_msgs_py.contract.executor)
+    # this node got no jump from `clover up --sim` twice in two runs (the best-effort imu/data_raw
+    # subscription; not understood yet, docs/reliability.md)
     try:
-        spin_light(executor, node.context)
+        rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

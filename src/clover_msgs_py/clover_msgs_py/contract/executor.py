@@ -1,4 +1,4 @@
-"""The executor for the stack's high-rate subscribers (the recorder, the analysis node).
+"""The executor for the recorder (the stack's busiest subscriber: every topic, 300+ messages/s).
 
 rclpy's SingleThreadedExecutor rebuilds its wait set in Python for every message: at 150 Hz
 IMU (300+ messages/s for the recorder) that was most of those nodes' CPU (bench/resources.py).
@@ -6,7 +6,10 @@ rclpy's EventsExecutor (C++, `rclpy.experimental`) takes each message from the m
 new-message callback instead, with no wait set. It picks up entities created while it spins
 (a topic the recorder discovers later: tests/bringup/test_record_replay.py,
 test_topic_appearing_while_recording_loses_nothing), and it has no guard conditions, which
-these nodes do not use. Where it is missing (an older rclpy) the SingleThreadedExecutor is used.
+the recorder does not use. Where it is missing (an older rclpy) the SingleThreadedExecutor is used.
+Not (yet) for the analysis node: on it, `clover up --sim` gave no live jump report in three of
+three runs (its best-effort imu/data_raw subscription; the recorder's are reliable), cause not
+found; it stays on the SingleThreadedExecutor (docs/reliability.md).
 """
 from __future__ import annotations
 
