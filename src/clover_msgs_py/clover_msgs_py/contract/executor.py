@@ -5,7 +5,7 @@ IMU (300+ messages/s for the recorder) that was most of those nodes' CPU (bench/
 rclpy's EventsExecutor (C++, `rclpy.experimental`) takes each message from the middleware's
 new-message callback instead, with no wait set. It picks up entities created while it spins
 (a topic the recorder discovers later: tests/bringup/test_record_replay.py,
-test_topic_appearing_while_recording_loses_nothing), and it has no guard conditions, which
+test_topics_appearing_while_recording_lose_nothing), and it has no guard conditions, which
 the recorder does not use. Where it is missing (an older rclpy) the SingleThreadedExecutor is used.
 Not (yet) for the analysis node: on it, `clover up --sim` gave no live jump report in three of
 three runs (its best-effort imu/data_raw subscription; the recorder's are reliable), cause not
