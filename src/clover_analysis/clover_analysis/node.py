@@ -86,6 +86,9 @@ def main(args=None) -> int:
         print(f'clover_analysis_node: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
+    # rclpy's SingleThreadedExecutor: on the EventsExecutor (clover_msgs_py.contract.executor)
+    # this node got no jump from `clover up --sim` twice in two runs (the best-effort imu/data_raw
+    # subscription; not understood yet, docs/reliability.md)
     try:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):

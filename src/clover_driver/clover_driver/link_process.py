@@ -40,6 +40,7 @@ from .session import (CommandDone, HelloOut, ImuOut, LinkOut, LinkState, LinkSta
                       StatusOut)
 
 SNAPSHOT_EVERY = 0.25        # s between diagnostics snapshots from the child
+IMU_TAG = 'i'                # (IMU_TAG, stamp_ns, ImuSample field values): an ImuOut on the pipe
 PR_SET_PDEATHSIG = 1
 
 
@@ -97,6 +98,9 @@ def _child_main(fd: int) -> None:
                     err = ev.pending.error
                     out.append(('done', token, ev.pending.result,
                                 None if err is None else (type(err).__name__, str(err))))
+            elif type(ev) is ImuOut:
+                # 150 Hz: plain values pickle in a tenth of the dataclasses' time (measured)
+                out.append((IMU_TAG, ev.stamp_ns, tuple(ev.sample.__dict__.values())))
             else:
                 out.append(ev)
         now = time.monotonic()
@@ -277,6 +281,13 @@ class LinkProcess:
                 break
             for ev in batch:
                 if isinstance(ev, tuple):
+                    if ev[0] == IMU_TAG:
+                        try:
+                            listener.on_imu(ImuSample(*ev[2]), ev[1])
+                        except Exception:   # noqa: BLE001 - as below
+                            self.stats.handler_errors += 1
+                            logging.getLogger(__name__).exception('error while handling ImuSample')
+                        continue
                     if ev[0] == 'stopped':
                         self._stopped.set()
                         return
