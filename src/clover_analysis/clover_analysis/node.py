@@ -11,14 +11,16 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import Imu, TimeReference
 from std_msgs.msg import Float64
 
 from clover_msgs_py.contract import names, qos
 from clover_msgs_py.contract.convert import event_message, ns_from_time, report_status
 from clover_msgs_py.contract.readiness import ReadinessReporter
+from clover_msgs_py.contract.stopping import spin_until, stop_on_signals
 from clover_msgs_py.errors import CloverError
 
 from .detector import DetectorConfig, RobotFigures, StreamingDetector, session_stats
@@ -77,20 +79,26 @@ class AnalysisNode(Node):
 
 
 def main(args=None) -> int:
-    """Entry point `clover_analysis_node`; honours --ros-args, exits cleanly on SIGINT/SIGTERM."""
-    # rclpy's default signal handlers (SIGINT and SIGTERM) shut the context down: spin returns
-    rclpy.init(args=args if args is not None else sys.argv)
+    """Entry point `clover_analysis_node`; honours --ros-args; SIGINT/SIGTERM: clean stop, exit 0.
+
+    The signals end the spin (stop_on_signals), then the node is destroyed while its context is
+    still valid: no callback or readiness log can meet a context that is going down."""
+    stop = stop_on_signals()
+    rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
     try:
         node = AnalysisNode()
     except CloverError as exc:
         print(f'clover_analysis_node: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
     try:
-        rclpy.spin(node)
+        spin_until(executor, stop, node.context)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
     return 0

@@ -17,10 +17,11 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 
 from clover_msgs_py.contract import names
+from clover_msgs_py.contract.stopping import spin_while_ok
 from clover_msgs_py.errors import InputError, OperationError
 
 
-RESPONSE_SETTLE = 0.25   # s a new service client waits for its response path to match
+PROBE_TIMEOUT = 1.0      # s one probe request of a new client's response path may take
 
 
 class ServiceUnavailable(OperationError):
@@ -51,17 +52,9 @@ class OperatorClient:
         self._clients: dict = {}
         self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self.node)
-        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread = threading.Thread(target=spin_while_ok, args=(self._executor, self.context, 0.05),
+                                        daemon=True)
         self._thread.start()
-
-    def _spin(self) -> None:
-        while self.context.ok():
-            try:
-                self._executor.spin_once(timeout_sec=0.05)
-            except Exception:   # noqa: BLE001 - the context went away under the spinner
-                if not self.context.ok():
-                    return
-                raise
 
     def close(self) -> None:
         self.context.try_shutdown()
@@ -98,26 +91,81 @@ class OperatorClient:
                              f'within {timeout:g} s')
 
     def _client(self, srv_type, name: str, wait: float):
-        """A cached client of `name`, once the service is available.
+        """A cached client of `name`, once the service is available and its response path is up.
 
-        A new client waits RESPONSE_SETTLE after the service appears: wait_for_service sees the
-        request path matched, but the server's response writer may match our reader a moment
-        later, and a response sent before that is lost (the call would time out).
+        wait_for_service (rmw_fastrtps, Jazzy) says our request writer and response reader have
+        matched the server's endpoints, as our side sees it. The server's response writer
+        matches our reader when *its* participant processes our reader's announcement, maybe
+        later; its send_response waits for that match only for the writer's max_blocking_time
+        (100 ms) and then drops the response ("failed to send response (timeout)"). So a new
+        client is answered only once the server has matched it: see _probe_response_path.
         """
         key = (srv_type, name)
         client = self._clients.get(key)
-        if client is None:
-            client = self.node.create_client(srv_type, name)
-            if not client.wait_for_service(timeout_sec=wait):
-                self.node.destroy_client(client)
-                raise ServiceUnavailable(f'service {names.qualified(name, self.namespace)} not available '
+        full = names.qualified(name, self.namespace)
+        unavailable = ServiceUnavailable(f'service {full} not available '
                                          '(is `clover up` running in this ROS domain?)')
-            time.sleep(RESPONSE_SETTLE)
+        if client is None:
+            deadline = time.monotonic() + wait
+            client = self.node.create_client(srv_type, name)
+            if not client.wait_for_service(timeout_sec=wait) or not self._probe_response_path(full, deadline):
+                self.node.destroy_client(client)
+                raise unavailable
             self._clients[key] = client
         elif not client.wait_for_service(timeout_sec=wait):
-            raise ServiceUnavailable(f'service {names.qualified(name, self.namespace)} not available '
-                                     '(is `clover up` running in this ROS domain?)')
+            raise unavailable
         return client
+
+    def _probe_response_path(self, service: str, deadline: float) -> bool:
+        """True once the participant serving `service` has matched the response reader of the
+        client just created for it (False at `deadline`).
+
+        The fact is read from an idempotent probe created after that client: the owner node's
+        `get_parameters` (an empty request) is called until it answers. Our participant
+        announces its readers in creation order on one reliable, ordered discovery channel, and
+        the server's participant matches each reader as it processes its announcement; so once
+        it has matched the probe's reader (the probe's answer came back), it has matched the
+        first one too. Without a known owner node with parameter services, nothing to probe.
+        """
+        from rcl_interfaces.srv import GetParameters
+        owner = None
+        while owner is None:
+            owner = self._service_owner(service)
+            if owner is None:
+                if time.monotonic() > deadline:
+                    return False
+                time.sleep(0.02)     # a poll of the graph (the node's services not yet known)
+        if not owner:
+            return True
+        probe = self.node.create_client(GetParameters, owner)
+        try:
+            while time.monotonic() < deadline:
+                if not probe.service_is_ready():
+                    time.sleep(0.02)     # a poll of the probe's own matching
+                    continue
+                future = probe.call_async(GetParameters.Request())
+                end = min(deadline, time.monotonic() + PROBE_TIMEOUT)
+                while not future.done() and time.monotonic() < end:
+                    time.sleep(0.005)
+                if future.done():
+                    return True
+                probe.remove_pending_request(future)   # its own answer was lost the same way: again
+            return False
+        finally:
+            self.node.destroy_client(probe)
+
+    def _service_owner(self, service: str) -> str | None:
+        """The `get_parameters` service of the node offering `service`; '' if that node has none;
+        None while the graph does not say which node offers it."""
+        for node_name, ns in self.node.get_node_names_and_namespaces():
+            try:
+                offered = dict(self.node.get_service_names_and_types_by_node(node_name, ns))
+            except Exception:   # noqa: BLE001 - the node left the graph meanwhile
+                continue
+            if service in offered:
+                params = names.qualified(f'{node_name}/get_parameters', ns)
+                return params if params in offered else ''
+        return None
 
     def set_parameters(self, node_name: str, values: dict[str, float | int | str | bool]) -> None:
         """Set parameters of `node_name` (in the namespace); raise OperationError if refused."""

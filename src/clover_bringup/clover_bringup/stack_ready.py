@@ -21,6 +21,7 @@ from std_srvs.srv import Trigger
 from clover_msgs_py.contract import names, qos
 from clover_msgs_py.contract.convert import time_from_ns
 from clover_msgs_py.contract.readiness import Readiness, StackReadiness
+from clover_msgs_py.contract.stopping import spin_while_ok
 
 NODE_NAME = 'clover_up'
 
@@ -44,17 +45,9 @@ class StackMonitor:
         self._executor = SingleThreadedExecutor(context=self.context)
         self._executor.add_node(self.node)
         self._publish()
-        self._thread = threading.Thread(target=self._spin, name='clover-up-ready', daemon=True)
+        self._thread = threading.Thread(target=spin_while_ok, args=(self._executor, self.context, 0.1),
+                                        name='clover-up-ready', daemon=True)
         self._thread.start()
-
-    def _spin(self) -> None:
-        while self.context.ok():
-            try:
-                self._executor.spin_once(timeout_sec=0.1)
-            except Exception:   # noqa: BLE001 - the context went away under the spinner
-                if not self.context.ok():
-                    return
-                raise
 
     def _on_status(self, status: DiagnosticStatus) -> None:
         with self._lock:

@@ -30,7 +30,7 @@ from types import SimpleNamespace
 from typing import Callable
 
 from clover_msgs_py.protocol import DeframerStats, HelloReply, Message, Result
-from clover_msgs_py.sched import raise_priority
+from clover_msgs_py.sched import lock_memory, raise_priority
 
 from .config import DriverConfig
 from .errors import CommandTimeout, LinkDown
@@ -159,16 +159,6 @@ def _warm_up(config: DriverConfig) -> None:
     pickle.loads(pickle.dumps([ImuOut(sample, 1), LinkOut(LinkState.UP, 'x'), Heartbeat(1), TimeEcho(1, 2, 3),
                                LinkStats()]))
     del config
-
-
-def lock_memory() -> str:
-    """mlockall(current | future): no page fault can stall the I/O thread later (best effort)."""
-    try:
-        if ctypes.CDLL(None, use_errno=True).mlockall(ctypes.c_int(1 | 2)) == 0:
-            return ', memory locked'
-    except (OSError, AttributeError):
-        pass
-    return ''
 
 
 # ---- the node's side --------------------------------------------------------------------

@@ -59,14 +59,42 @@ class LinkStats:
     last_loss_reason: str = ''
 
 
+class Due(enum.Enum):
+    """What a Resend says is due now."""
+    SEND = 'send'
+    EXPIRED = 'expired'
+
+
+@dataclass
+class Resend:
+    """Send, then resend every `interval` until answered or `deadline` passes: the one retry rule
+    of the handshake's HELLO and of each command's retransmission."""
+    deadline: float
+    next_send: float
+    interval: float
+
+    def due(self, now: float) -> Due | None:
+        """EXPIRED at or after the deadline; SEND when a (re)send is due (the next one is then
+        scheduled `interval` from now); None when nothing is due."""
+        if now >= self.deadline:
+            return Due.EXPIRED
+        if now >= self.next_send:
+            self.next_send = now + self.interval
+            return Due.SEND
+        return None
+
+    def next_due(self) -> float:
+        """When due() has something to say next."""
+        return min(self.deadline, self.next_send)
+
+
 # ---- what the session hands out ------------------------------------------------------------
 
 @dataclass
 class Pending:
     """A command in flight: sent until its ACK or its deadline; `result` or `error` at the end."""
     msg: Message
-    deadline: float
-    next_send: float
+    resend: Resend
     result: Result | None = None
     error: Exception | None = None
     done: bool = False
@@ -141,8 +169,7 @@ class LinkSession:
         self._seen_events: dict[tuple[int, int], None] = {}
         self._nonce = 0
         self._last_rx = 0.0
-        self._handshake_deadline = 0.0
-        self._next_hello = 0.0
+        self._handshake = Resend(deadline=0.0, next_send=0.0, interval=HELLO_RETRY)
         self._hellos_sent = 0
         self._next_heartbeat = 0.0
         self._last_heartbeat: float | None = None
@@ -167,12 +194,12 @@ class LinkSession:
         if not self.connected:
             return self.reopen_at
         if self.state is LinkState.HANDSHAKING:
-            return min(self._next_hello, self._handshake_deadline)
+            return self._handshake.next_due()
         if self.state not in (LinkState.UP, LinkState.VERSION_MISMATCH):
             return float('inf')
         t = min(self._next_heartbeat, self._last_rx + self.config.link_timeout)
         for p in self._pending.values():
-            t = min(t, p.deadline, p.next_send)
+            t = min(t, p.resend.next_due())
         return t
 
     # ---- port lifecycle (the caller reports) ---------------------------------------------
@@ -225,10 +252,11 @@ class LinkSession:
             return
         cfg = self.config
         if self.state is LinkState.HANDSHAKING:
-            if now >= self._handshake_deadline:
+            due = self._handshake.due(now)
+            if due is Due.EXPIRED:
                 self._request_close('no HELLO_REPLY (handshake timeout)')
                 return
-            if now >= self._next_hello:
+            if due is Due.SEND:
                 if self._hellos_sent:
                     # no answer yet: perhaps a protocol-1 robot, deaf to v2 frames; a v1-framed
                     # HELLO gets its HELLO_REPLY (with its version), so the refusal is clear. It
@@ -236,7 +264,6 @@ class LinkSession:
                     self._send(Hello(PROTOCOL_VERSION, self._nonce), FRAMING_V1)
                 self._send(Hello(PROTOCOL_VERSION, self._nonce))
                 self._hellos_sent += 1
-                self._next_hello = now + HELLO_RETRY
             return
         if self.state not in (LinkState.UP, LinkState.VERSION_MISMATCH):
             return
@@ -256,11 +283,11 @@ class LinkSession:
             self._next_heartbeat = nxt if nxt > now else now + 1.0 / cfg.heartbeat_rate
         expired = []
         for key, p in self._pending.items():
-            if now >= p.deadline:
+            due = p.resend.due(now)
+            if due is Due.EXPIRED:
                 expired.append(key)
-            elif now >= p.next_send:
+            elif due is Due.SEND:
                 self.stats.retransmissions += 1
-                p.next_send = now + cfg.retransmit_interval
                 self._send(p.msg)
         for key in expired:
             p = self._pending.pop(key)
@@ -274,8 +301,8 @@ class LinkSession:
         cmd_id = self._next_id
         self._next_id = self._next_id % 0xFFFF + 1
         msg = build(cmd_id)
-        p = Pending(msg, deadline=now + timeout, next_send=now + self.config.retransmit_interval,
-                    token=token)
+        p = Pending(msg, Resend(deadline=now + timeout, next_send=now + self.config.retransmit_interval,
+                                interval=self.config.retransmit_interval), token=token)
         self.stats.commands += 1
         if self.state is not LinkState.UP:
             self._finish(p, error=LinkDown(f'link is {self.state.value}'))
@@ -395,8 +422,8 @@ class LinkSession:
     # ---- helpers ------------------------------------------------------------------------
 
     def _start_handshake(self, now: float) -> None:
-        self._handshake_deadline = now + self.config.handshake_timeout
-        self._next_hello = now
+        self._handshake = Resend(deadline=now + self.config.handshake_timeout, next_send=now,
+                                 interval=HELLO_RETRY)
         self._hellos_sent = 0
 
     def _send(self, msg: Message, framing: int = FRAMING_V2) -> None:

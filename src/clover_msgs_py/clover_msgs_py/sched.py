@@ -10,6 +10,7 @@ rtprio limit) the thread stays at normal priority and this says so.
 """
 from __future__ import annotations
 
+import ctypes
 import os
 
 RT_PRIORITY = 10          # low among real-time priorities: above every normal task, below the kernel's
@@ -31,3 +32,14 @@ def raise_priority(priority: int = RT_PRIORITY, round_robin: bool = False) -> st
             return f'nice -10 (no {name}: {reason})'
         except (AttributeError, OSError):
             return f'normal (no {name}: {reason})'
+
+
+def lock_memory() -> str:
+    """mlockall(current | future): no page fault can stall a timing thread later (best effort);
+    ', memory locked' when granted, else ''."""
+    try:
+        if ctypes.CDLL(None, use_errno=True).mlockall(ctypes.c_int(1 | 2)) == 0:
+            return ', memory locked'
+    except (OSError, AttributeError):
+        pass
+    return ''

@@ -73,7 +73,9 @@ class Firmware:
         self.tx_overflows = 0
         self.boot_ids: list[int] = []
         self.heartbeat_gaps: list[float] = []   # s between consecutive HEARTBEATs, as received
+        self.heartbeat_sent_gaps: list[float] = []   # s between the same two, by their pc_time_ns
         self._last_heartbeat: float | None = None
+        self._last_heartbeat_pc: int | None = None
         self._boot(t_boot)
 
     # ---- boot and clock ---------------------------------------------------------------------
@@ -290,7 +292,10 @@ class Firmware:
         elif isinstance(msg, Heartbeat):
             if self._last_heartbeat is not None:
                 self.heartbeat_gaps.append(t - self._last_heartbeat)
+                # the driver's own send interval: tells a late sender from a late reader here
+                self.heartbeat_sent_gaps.append((msg.pc_time_ns - self._last_heartbeat_pc) * 1e-9)
             self._last_heartbeat = t
+            self._last_heartbeat_pc = msg.pc_time_ns
             out.append((tx, TimeEcho(pc_time_ns=msg.pc_time_ns, mcu_rx_us=self.stamp(t),
                                      mcu_tx_us=self.stamp(tx))))
         elif is_command(msg):

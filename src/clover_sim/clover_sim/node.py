@@ -1,10 +1,11 @@
-"""ROS node `clover_sim`: the virtual robot's server plus sim/truth and the sim/redock service."""
+"""ROS node `clover_sim`: the virtual robot's server plus sim/truth and the sim/redock service.
+
+The server itself runs in a child process (clover_sim.serve_process): its timing never waits for
+this process's rclpy threads and interpreter lock."""
 from __future__ import annotations
 
 import argparse
 import sys
-import threading
-import time
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
@@ -19,7 +20,7 @@ from clover_msgs_py.contract.readiness import ReadinessReporter
 from clover_msgs_py.contract.stopping import spin_until, stop_on_signals
 from clover_msgs_py.errors import CloverError
 
-from . import sim_cli
+from .serve_process import ServeProcess
 from .truth import EXTRA_KEYS, JumpTruth
 
 # parameter name -> default; mirrors the `clover sim` options (docs/sim.md)
@@ -34,7 +35,7 @@ PARAMETERS = {
 
 
 class SimNode(Node):
-    """Runs SimServer in a thread; publishes each jump's truth, offers the manual re-dock."""
+    """Runs SimServer in its serving process; publishes each jump's truth, offers the manual re-dock."""
 
     def __init__(self) -> None:
         super().__init__(names.SIM_NODE, namespace=names.NAMESPACE)
@@ -55,14 +56,13 @@ class SimNode(Node):
             truth_json=values['truth_json'] or None, fast=False, speed=values['speed'],
             exit_on_stdin_eof=False, tx_log=values['tx_log'], firmware=values['firmware'] or None)
         self.truth_pub = self.create_publisher(DiagnosticStatus, names.SIM_TRUTH, qos.EVENTS)
-        self.server = sim_cli.build(args, on_truth=self._publish_truth,
-                                    log=lambda text: self.get_logger().info(text))
+        self.server = ServeProcess(args, on_truth=self._publish_truth,
+                                   log=lambda text: self.get_logger().info(text))
+        path = self.server.start()
         self.create_service(Trigger, names.SRV_SIM_REDOCK, self._redock)
-        self.get_logger().info(f'virtual robot on {self.server.transport.path}')
-        print(self.server.transport.path, flush=True)
-        self._thread = threading.Thread(target=self.server.run, name='clover_sim', daemon=True)
-        self._thread.start()
-        self.readiness = ReadinessReporter(self, lambda: {'serving the link': self._thread.is_alive()})
+        self.get_logger().info(f'virtual robot on {path} (serving process: {self.server.priority})')
+        print(path, flush=True)
+        self.readiness = ReadinessReporter(self, lambda: {'serving the link': self.server.serving})
 
     def _publish_truth(self, truth: JumpTruth) -> None:
         status = report_status(truth.report(), name=f'{names.SIM_NODE}: truth', hardware_id='clover_sim')
@@ -70,28 +70,18 @@ class SimNode(Node):
         self.truth_pub.publish(status)
 
     def _redock(self, request, response):
-        plant = self.server.plant if hasattr(self.server, 'plant') else self.server.fw.plant
-        if plant.docked:
-            response.success, response.message = False, 'already docked'
-            return response
-        self.server.request('redock')
-        deadline = time.monotonic() + 1.0
-        while time.monotonic() < deadline and not plant.docked:
-            time.sleep(0.005)
-        response.success = plant.docked
-        response.message = 'redocked' if response.success else 'not landed yet'
+        response.success, response.message = self.server.redock()
         return response
 
     def shutdown(self) -> None:
+        """Stop the serving process (it removes its link) and say what heartbeats it saw."""
         self.server.stop()
-        self._thread.join(2.0)
-        hb = self.server.heartbeat()
+        hb = self.server.heartbeat
         if hb['n']:
             self.get_logger().info(f"heartbeat intervals seen by the robot: n {hb['n']}, p50 {hb['p50_ms']:.1f} ms, "
                                    f"p99 {hb['p99_ms']:.1f} ms, max {hb['max_ms']:.1f} ms "
-                                   f"(watchdog {hb['watchdog_ms']:g} ms)")
-        self.server.transport.remove_link()
-        self.server.transport.close()
+                                   f"(watchdog {hb['watchdog_ms']:g} ms); as sent: p99 {hb['sent_p99_ms']:.1f} ms, "
+                                   f"max {hb['sent_max_ms']:.1f} ms")
 
 
 def main(argv=None) -> int:
@@ -111,7 +101,7 @@ def main(argv=None) -> int:
         return 2
     finally:
         if node is not None:
-            node.shutdown()    # the server thread ends before the context does
+            node.shutdown()    # the serving process ends before the context does
             node.destroy_node()
         rclpy.try_shutdown()
     return 0

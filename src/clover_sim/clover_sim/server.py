@@ -106,21 +106,25 @@ class SimServer:
         return out
 
     def heartbeat(self) -> dict:
-        """HEARTBEAT intervals as the robot saw them (ms): n, p50, p99, max; the watchdog's limit."""
+        """HEARTBEAT intervals as the robot saw them (ms): n, p50, p99, max; the watchdog's limit;
+        and the same intervals as the driver sent them (by their pc_time_ns): sent_p99, sent_max.
+        A received interval well above its sent one means this side read late."""
         gaps = np.array(self.fw.heartbeat_gaps) * 1e3
+        sent = np.array(self.fw.heartbeat_sent_gaps[:gaps.size]) * 1e3
         out = {'n': int(gaps.size), 'watchdog_ms': float(self.fw.watchdog_ms)}
         if gaps.size:
             out.update(p50_ms=float(np.percentile(gaps, 50)), p99_ms=float(np.percentile(gaps, 99)),
-                       max_ms=float(gaps.max()))
+                       max_ms=float(gaps.max()), sent_p99_ms=float(np.percentile(sent, 99)),
+                       sent_max_ms=float(sent.max()))
         return out
 
     def _log_late_heartbeats(self, t: float) -> None:
         """Say each HEARTBEAT interval above LATE_HEARTBEAT x the watchdog as it arrives."""
-        gaps = self.fw.heartbeat_gaps
-        for gap in gaps[self._n_gaps:]:
-            if gap * 1e3 > LATE_HEARTBEAT * self.fw.watchdog_ms:
-                self.log(f'sim: heartbeat interval {gap * 1e3:.0f} ms at t={t:.3f} s '
-                         f'(watchdog {self.fw.watchdog_ms:g} ms)')
+        gaps, sent = self.fw.heartbeat_gaps, self.fw.heartbeat_sent_gaps
+        for k in range(self._n_gaps, len(gaps)):
+            if gaps[k] * 1e3 > LATE_HEARTBEAT * self.fw.watchdog_ms:
+                self.log(f'sim: heartbeat interval {gaps[k] * 1e3:.0f} ms at t={t:.3f} s '
+                         f'(sent {sent[k] * 1e3:.0f} ms apart; watchdog {self.fw.watchdog_ms:g} ms)')
         self._n_gaps = len(gaps)
 
     def injected(self) -> dict:

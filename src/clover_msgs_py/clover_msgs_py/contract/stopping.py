@@ -26,3 +26,16 @@ def spin_until(executor, stop: threading.Event, context=None, period: float = 0.
     """Spin `executor` until `stop` is set (or the context goes away)."""
     while not stop.is_set() and (context is None or context.ok()):
         executor.spin_once(timeout_sec=period)
+
+
+def spin_while_ok(executor, context, period: float = 0.1) -> None:
+    """Spin `executor` until `context` is shut down (by its owner, from another thread): the
+    loop of a background spinner thread. An error raised because the context went away under
+    spin_once ends the loop; any other error propagates."""
+    while context.ok():
+        try:
+            executor.spin_once(timeout_sec=period)
+        except Exception:   # noqa: BLE001 - the context went away under the spinner
+            if not context.ok():
+                return
+            raise
