@@ -71,6 +71,7 @@ def one_run(window: float, hogs: int, record: str | None, wakers: int = 0) -> di
     if not m:
         raise RuntimeError('no heartbeat summary from the virtual robot:\n' + text[-3000:])
     late = [line for line in lines if 'heartbeat interval ' in line or 'sent late' in line]
+    late += [line.split(']: ', 1)[-1] for line in lines if 'serving process:' in line or 'link SCHED' in line]
     return {'n': int(m[1]), 'p50': float(m[2]), 'p99': float(m[3]), 'max': float(m[4]),
             'sent_p99': float(m[5]), 'sent_max': float(m[6]), 'late': late, 'status': up.returncode}
 

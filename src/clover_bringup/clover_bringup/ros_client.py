@@ -242,9 +242,42 @@ class OperatorClient:
             raise NotReady(f'not ready after {timeout:g} s: {last[0]}')
         return text
 
-    def topic_types(self, wait: float = 2.5) -> dict[str, list[str]]:
-        """{absolute topic name: [type names]} after letting discovery run for `wait` s."""
-        time.sleep(wait)
+    def topic_types(self, wait: float = 5.0) -> dict[str, list[str]]:
+        """{absolute topic name: [type names]} once discovery has resolved the nodes there are.
+
+        Resolved: at least one other node is in the graph and each one has its publishers listed
+        (every rclpy node publishes at least rosout and parameter_events); when a `clover up`
+        stack is in the graph, also its latched clover/ready was heard and every node named
+        there is among them. After `wait` s: what is known by then."""
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        from clover_msgs_py.contract import qos
+        from clover_msgs_py.contract.readiness import STACK_STATUS_NAME
+        from .stack_ready import NODE_NAME as STACK_NODE
+
+        ready_msgs = self.collect(DiagnosticArray, names.READY, qos.READINESS_SUB)
+        me = self.node.get_fully_qualified_name()
+        stack_node = names.qualified(STACK_NODE, self.namespace)
+
+        def resolved() -> bool:
+            known = {names.qualified(n, ns): (n, ns) for n, ns in self.node.get_node_names_and_namespaces()}
+            known.pop(me, None)
+            if not known:
+                return False
+            for n, ns in known.values():
+                try:
+                    if not self.node.get_publisher_names_and_types_by_node(n, ns):
+                        return False
+                except Exception:   # noqa: BLE001 - the node left the graph meanwhile
+                    return False
+            if stack_node in known:
+                if not ready_msgs:
+                    return False
+                stack = {st.name for st in ready_msgs[-1].status if st.name != STACK_STATUS_NAME}
+                if not stack <= set(known):
+                    return False
+            return True
+        wait_for(resolved, wait)
         return dict(self.node.get_topic_names_and_types())
 
     def resolve_topic(self, topic: str, wait: float = 5.0) -> tuple[str, str]:

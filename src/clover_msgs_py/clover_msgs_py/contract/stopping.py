@@ -23,9 +23,31 @@ def stop_on_signals() -> threading.Event:
 
 
 def spin_until(executor, stop: threading.Event, context=None, period: float = 0.1) -> None:
-    """Spin `executor` until `stop` is set (or the context goes away)."""
-    while not stop.is_set() and (context is None or context.ok()):
-        executor.spin_once(timeout_sec=period)
+    """Spin `executor` until `stop` is set (or the context goes away); call from the main thread.
+
+    The executor spins on a thread of its own, without a timeout: rclpy's spin_once(timeout)
+    creates a timer for every wake-up, a cost per received message. This thread waits on `stop`
+    (signal handlers run here), then wakes the executor and waits for its thread; an error
+    raised by a callback is raised again here."""
+    failure: list[BaseException] = []
+
+    def spin() -> None:
+        try:
+            while not stop.is_set() and (context is None or context.ok()):
+                executor.spin_once()
+        except BaseException as exc:   # noqa: BLE001 - handed to the caller's thread
+            failure.append(exc)
+    spinner = threading.Thread(target=spin, name='clover-spin', daemon=True)
+    spinner.start()
+    try:
+        while not stop.wait(period) and spinner.is_alive():
+            pass
+    finally:
+        stop.set()
+        executor.wake()
+        spinner.join()
+    if failure:
+        raise failure[0]
 
 
 def spin_while_ok(executor, context, period: float = 0.1) -> None:

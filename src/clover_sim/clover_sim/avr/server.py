@@ -264,7 +264,8 @@ class FirmwareServer:
         rt = SIM_RT_PRIORITY if 0 < speed <= 1.0 else 0
         if self.lib.shim_start(self.h, speed, 1, rt) != 0:
             raise SimInputError('cannot start the simulation thread')
-        time.sleep(0.01)
+        while not self.lib.shim_sched_set(self.h) and self.lib.shim_running(self.h):
+            time.sleep(0.001)        # a poll of the thread's flag: it sets its scheduling first thing
         granted = self.lib.shim_rt(self.h)
         self.log('sim: firmware simulation thread: ' + (f'SCHED_RR {granted}' if granted else
                  f'normal scheduling, nice {self.lib.shim_nice(self.h)}'))

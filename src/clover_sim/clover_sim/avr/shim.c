@@ -73,6 +73,7 @@ typedef struct shim_t {
 	volatile int stop, running, state;
 	int nice;                      /* the simulation thread's nice value (-10 when granted) */
 	int rt_priority, rt;           /* SCHED_RR priority asked for / granted (0: normal) */
+	int sched_set;                 /* 1 once the thread has applied its scheduling (rt, nice) */
 	double speed;
 	uint64_t next_tick, next_pace;
 	struct timespec wall0;
@@ -359,6 +360,7 @@ static void *run_thread(void *arg) {
 		pthread_setschedparam(pthread_self(), SCHED_OTHER, &sp);
 		s->nice = setpriority(PRIO_PROCESS, (id_t)syscall(SYS_gettid), -10) == 0 ? -10 : 0;
 	}
+	__atomic_store_n(&s->sched_set, 1, __ATOMIC_RELEASE);
 	avr_t *avr = s->avr;
 	const uint64_t pace_step = avr->frequency / 10000;  /* pty and wall clock every 0.1 ms */
 	double wall0 = now_s();
@@ -396,6 +398,7 @@ int shim_start(shim_t *s, double speed, uint64_t first_tick, int rt_priority) {
 	s->next_tick = first_tick ? first_tick : 1;
 	s->stop = 0;
 	s->running = 1;
+	__atomic_store_n(&s->sched_set, 0, __ATOMIC_RELEASE);
 	return pthread_create(&s->thread, NULL, run_thread, s);
 }
 
@@ -411,3 +414,4 @@ int shim_running(shim_t *s) { return s->running; }
 int shim_nice(shim_t *s) { return s->nice; }
 
 int shim_rt(shim_t *s) { return s->rt; }
+int shim_sched_set(shim_t *s) { return __atomic_load_n(&s->sched_set, __ATOMIC_ACQUIRE); }

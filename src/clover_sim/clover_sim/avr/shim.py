@@ -83,6 +83,7 @@ def load(path: Path | None = None) -> ctypes.CDLL:
         'shim_running': (ctypes.c_int, [p]),
         'shim_nice': (ctypes.c_int, [p]),
         'shim_rt': (ctypes.c_int, [p]),
+        'shim_sched_set': (ctypes.c_int, [p]),
     }
     for name, (res, args) in sig.items():
         fn = getattr(lib, name)
