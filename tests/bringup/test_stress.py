@@ -2,8 +2,9 @@
 
 Every run must record the jump, report it live within 1.5 pp of the virtual robot's truth, stop
 cleanly (no traceback, no "Failed to publish", exit 0), with no robot watchdog, and the robot
-must see the driver's heartbeats less than its watchdog period (300 ms) apart; the figures are
-printed (the 150 ms target is measured by bench/driver.py, docs/reliability.md).
+must see the driver's heartbeats at most 150 ms apart (issue 12's target, half the robot's
+300 ms watchdog); the figures are printed, with the intervals as the driver sent them
+(bench/heartbeat.py and bench/driver.py measure the distribution, docs/reliability.md).
 Marked `stress` (~3 min): `./scripts/test -m "not stress"` skips it.
 """
 import json
@@ -19,7 +20,7 @@ from ..ros_harness import CLI, ros_domain, ros_env
 
 RUNS = 5
 HOGS = 2
-MAX_HEARTBEAT_GAP_MS = 300.0       # the robot's watchdog
+MAX_HEARTBEAT_GAP_MS = 150.0       # issue 12's target; the robot's watchdog trips at 300 ms
 BAD_LINES = ('Traceback', 'Failed to publish', 'robot event watchdog', 'reported watchdog', 'not ready after')
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 
@@ -60,15 +61,15 @@ def test_demo_five_times_under_two_cpu_hogs(tmp_path, cpu_hogs):
         n_imu = sum(1 for _ in read_messages(doc['recording'], ['/clover/imu/data_raw']))
         assert n_imu > 150 * 2, f'run {i}: only {n_imu} IMU samples recorded'
         m = re.search(r'heartbeat intervals seen by the robot: n (\d+), p50 ([\d.]+) ms, p99 ([\d.]+) ms, '
-                      r'max ([\d.]+) ms', up_log)
+                      r'max ([\d.]+) ms.*as sent: p99 [\d.]+ ms, max ([\d.]+) ms', up_log)
         assert m, f'run {i}: no heartbeat summary from the virtual robot'
-        n, p50, p99, gap_max = int(m[1]), float(m[2]), float(m[3]), float(m[4])
+        n, p50, p99, gap_max, sent_max = int(m[1]), float(m[2]), float(m[3]), float(m[4]), float(m[5])
         late = [line.split(']: ', 1)[-1] for line in up_log.splitlines()
                 if 'heartbeat interval ' in line or 'sent late' in line]
-        results.append((err * 100, n_imu, p50, p99, gap_max, late))
+        results.append((err * 100, n_imu, p50, p99, gap_max, sent_max, late))
     # the heartbeat figure is checked over all runs, so that a failure shows every run's numbers
     text = '\n'.join(f'run {i}: efficiency error {err:.2f} pp, {n_imu} IMU recorded, heartbeat intervals at '
-                     f'the robot p50 {p50} p99 {p99} max {gap_max} ms; late: {late}'
-                     for i, (err, n_imu, p50, p99, gap_max, late) in enumerate(results))
+                     f'the robot p50 {p50} p99 {p99} max {gap_max} ms (sent max {sent_max} ms); late: {late}'
+                     for i, (err, n_imu, p50, p99, gap_max, sent_max, late) in enumerate(results))
     print(text)
-    assert all(r[4] < MAX_HEARTBEAT_GAP_MS for r in results), text
+    assert all(r[4] <= MAX_HEARTBEAT_GAP_MS for r in results), text

@@ -22,13 +22,14 @@ def stop_on_signals() -> threading.Event:
     return stop
 
 
-def spin_until(executor, stop: threading.Event, context=None, period: float = 0.1) -> None:
+def spin_until(executor, stop: threading.Event, context=None) -> None:
     """Spin `executor` until `stop` is set (or the context goes away); call from the main thread.
 
     The executor spins on a thread of its own, without a timeout: rclpy's spin_once(timeout)
-    creates a timer for every wake-up, a cost per received message. This thread waits on `stop`
-    (signal handlers run here), then wakes the executor and waits for its thread; an error
-    raised by a callback is raised again here."""
+    creates a timer for every wake-up, a cost per received message. This thread just waits on
+    `stop` (signal handlers run here; no periodic wake-up takes the interpreter lock from the
+    spinner), which the spinner also sets when it ends (context down, a callback's error); then
+    it wakes the executor and waits for its thread; a callback's error is raised again here."""
     failure: list[BaseException] = []
 
     def spin() -> None:
@@ -37,11 +38,12 @@ def spin_until(executor, stop: threading.Event, context=None, period: float = 0.
                 executor.spin_once()
         except BaseException as exc:   # noqa: BLE001 - handed to the caller's thread
             failure.append(exc)
+        finally:
+            stop.set()
     spinner = threading.Thread(target=spin, name='clover-spin', daemon=True)
     spinner.start()
     try:
-        while not stop.wait(period) and spinner.is_alive():
-            pass
+        stop.wait()
     finally:
         stop.set()
         executor.wake()
