@@ -6,7 +6,7 @@ import time
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 
-from clover_msgs_py.contract import qos
+from clover_msgs_py.contract import names, qos
 from clover_msgs_py.contract.convert import jump_report_from_status
 
 from ..ros_harness import CLI, NodeProcess, RosClient, clover, ros_domain, ros_env, wait_until
@@ -62,9 +62,9 @@ def test_jump_matches_truth_and_the_recording(tmp_path):
     with NodeProcess.python('clover_analysis.node', env=ros_env(replay_domain)) as analysis, \
             RosClient(replay_domain) as ros:
         reports = ros.collect(DiagnosticStatus, 'jump/report', qos.EVENTS)
-        time.sleep(2.0)                                        # the node is up and subscribed
+        # the replay starts once the node reports ready: matched to the replay's imu/data_raw
         r = clover(replay_domain, 'replay', str(recordings[0]), '--topics', '/clover/imu/data_raw',
-                   '--rate', '2')
+                   '--rate', '2', '--wait-ready', names.ANALYSIS_NODE)
         assert r.returncode == 0, r.stderr
         wait_until(lambda: reports, 15, 'jump/report from the replay: ' + analysis.output()[-1000:])
         replayed = jump_report_from_status(reports[-1]).to_dict()

@@ -149,12 +149,13 @@ class Player:
 
     def play(self, node, rate: float = 1.0, loop: bool = False, start_delay: float = 0.5,
              on_message: Callable[[str, int], None] | None = None, linger: float = 0.3,
-             wait_subscribers: float = 0.0) -> int:
+             wait_subscribers: float = 0.0, before_first: Callable[[], None] | None = None) -> int:
         """Publish the recording on `node`; returns how many messages were published.
 
         `start_delay` seconds pass between creating the publishers and the first message, so
         that subscribers discover them; then, with `wait_subscribers` > 0, up to that many
-        seconds more until every topic has a subscriber; `linger` seconds after the last one let reliable
+        seconds more until every topic has a subscriber; then `before_first()` (the caller's wait on
+        a fact, e.g. the subscribers' readiness), if given; `linger` seconds after the last one let reliable
         deliveries finish before the publishers go. Publishing needs no spinning.
         """
         if not rate > 0:
@@ -173,6 +174,8 @@ class Player:
                 # messages sent in between arrive only with the next heartbeat (~0.2 s late)
                 if self._stop.wait(SETTLE):
                     return self.published
+            if before_first is not None:
+                before_first()
             while True:
                 self._play_once(pubs, rate, on_message)
                 if not loop or self._stop.is_set() or self.message_count == 0:

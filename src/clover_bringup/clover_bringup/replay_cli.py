@@ -34,7 +34,21 @@ def register(subparsers) -> None:
                    help='wait S seconds after creating the publishers, for discovery (default 0.5)')
     p.add_argument('--wait-subscribers', type=float, default=0.0, metavar='S',
                    help='then wait up to S more seconds until every topic has a subscriber')
+    p.add_argument('--wait-ready', nargs='+', metavar='NODE', default=[],
+                   help='before the first message, wait until these nodes (relative to the clover '
+                        'namespace, e.g. clover_analysis) report ready on clover/readiness: for the '
+                        'stack\'s nodes, "ready" includes being matched to their input topics')
+    p.add_argument('--ready-timeout', type=_positive, default=30.0, metavar='S',
+                   help='how long --wait-ready waits (default 30 s)')
     p.set_defaults(func=run)
+
+
+def _wait_ready(nodes: list[str], timeout: float) -> None:
+    """Until each node reports ready (its own readiness, docs/interfaces.md); NotReady after `timeout`."""
+    from .ros_client import OperatorClient
+    with OperatorClient() as client:
+        text = client.wait_ready(timeout, nodes=nodes)
+    print(f'replay: {text}', file=sys.stderr)
 
 
 def run(args) -> int:
@@ -61,7 +75,9 @@ def run(args) -> int:
               f'{" (loop)" if args.loop else ""}', file=sys.stderr)
         count = player.play(node, rate=args.rate, loop=args.loop,
                             start_delay=max(0.0, args.delay),
-                            wait_subscribers=max(0.0, args.wait_subscribers))
+                            wait_subscribers=max(0.0, args.wait_subscribers),
+                            before_first=(lambda: _wait_ready(args.wait_ready, args.ready_timeout))
+                            if args.wait_ready else None)
         print(f'replayed {count} msgs', file=sys.stderr)
     finally:
         for sig, handler in previous.items():
