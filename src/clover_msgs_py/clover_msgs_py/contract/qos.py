@@ -1,22 +1,28 @@
 """QoS profiles of the contract (REP 2003).
 
-Sensor topics are published reliable (SystemDefault-like, depth 10) so that reliable recorders
-and best-effort subscribers can both match; their subscribers use SENSOR_SUB (best effort).
+Sensor topics are published reliable (SystemDefault-like, depth 150) so that reliable recorders
+and best-effort subscribers can both match; lossy consumers use SENSOR_SUB (best effort), the
+analysis and the tests that count samples SENSOR_SUB_LOSSLESS (reliable).
 Events and reports are reliable and transient-local, so a late subscriber (an operator CLI
 started after a jump) still gets the last few.
 """
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
                        qos_profile_sensor_data)
 
-SENSOR_PUB = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+# depth 150 (1 s at 150 Hz): a reliable subscriber whose DDS receive thread is starved for up to
+# a second on a loaded machine still gets every sample re-sent from the publisher's history
+SENSOR_PUB = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=150,
                         reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE)
 SENSOR_SUB = qos_profile_sensor_data
-# best effort too, but a second of history: for consumers that must not lose a sample when their
-# executor stalls for a few tens of ms on a loaded machine (the jump analysis: one lost sample
-# at take-off or landing moves the flight time by a whole sample period)
+# for consumers that must not lose a sample (the jump analysis: one lost sample at take-off or
+# landing moves the flight time by a whole sample period; lost push samples lose the jump):
+# reliable, so a sample dropped in transport is re-sent (best effort lost samples under load:
+# no live report while the reliable recorder had every sample), and a second of history to ride
+# out executor stalls. Matches the reliable SENSOR_PUB (and a replay of it); a best-effort
+# publisher does not match it (rclpy warns of the incompatible QoS; readiness stays "not matched").
 SENSOR_SUB_LOSSLESS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=200,
-                                 reliability=ReliabilityPolicy.BEST_EFFORT,
+                                 reliability=ReliabilityPolicy.RELIABLE,
                                  durability=DurabilityPolicy.VOLATILE)
 EVENTS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20,
                     reliability=ReliabilityPolicy.RELIABLE,

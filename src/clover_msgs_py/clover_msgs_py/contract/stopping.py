@@ -22,7 +22,44 @@ def stop_on_signals() -> threading.Event:
     return stop
 
 
-def spin_until(executor, stop: threading.Event, context=None, period: float = 0.1) -> None:
-    """Spin `executor` until `stop` is set (or the context goes away)."""
-    while not stop.is_set() and (context is None or context.ok()):
-        executor.spin_once(timeout_sec=period)
+def spin_until(executor, stop: threading.Event, context=None) -> None:
+    """Spin `executor` until `stop` is set (or the context goes away); call from the main thread.
+
+    The executor spins on a thread of its own, without a timeout: rclpy's spin_once(timeout)
+    creates a timer for every wake-up, a cost per received message. This thread just waits on
+    `stop` (signal handlers run here; no periodic wake-up takes the interpreter lock from the
+    spinner), which the spinner also sets when it ends (context down, a callback's error); then
+    it wakes the executor and waits for its thread; a callback's error is raised again here."""
+    failure: list[BaseException] = []
+
+    def spin() -> None:
+        try:
+            while not stop.is_set() and (context is None or context.ok()):
+                executor.spin_once()
+        except BaseException as exc:   # noqa: BLE001 - handed to the caller's thread
+            failure.append(exc)
+        finally:
+            stop.set()
+    spinner = threading.Thread(target=spin, name='clover-spin', daemon=True)
+    spinner.start()
+    try:
+        stop.wait()
+    finally:
+        stop.set()
+        executor.wake()
+        spinner.join()
+    if failure:
+        raise failure[0]
+
+
+def spin_while_ok(executor, context, period: float = 0.1) -> None:
+    """Spin `executor` until `context` is shut down (by its owner, from another thread): the
+    loop of a background spinner thread. An error raised because the context went away under
+    spin_once ends the loop; any other error propagates."""
+    while context.ok():
+        try:
+            executor.spin_once(timeout_sec=period)
+        except Exception:   # noqa: BLE001 - the context went away under the spinner
+            if not context.ok():
+                return
+            raise
