@@ -39,6 +39,7 @@ from .parameters import RUNTIME_PARAMETERS, descriptor
 from .robot_link import LinkState
 
 STREAMING_WINDOW = 0.5      # s: 'streaming' while an IMU sample was published this recently
+STATUS_WAIT = 0.5           # s: for the robot's first STATUS (10 Hz) when a refusal names its state
 
 RESULT_TEXT = {
     Result.BAD_STATE: 'not allowed in the robot state {state}',
@@ -115,6 +116,7 @@ class DriverNode(Node):
 
     def _readiness(self) -> dict[str, bool]:
         return {'link up': self.link.state is LinkState.UP,
+                'robot status heard': self.link.last_status is not None,
                 'streaming': time.monotonic() - self._last_imu < STREAMING_WINDOW}
 
     def on_aux(self, aux: ImuAux, stamp_ns: int) -> None:
@@ -150,6 +152,11 @@ class DriverNode(Node):
         return response, result
 
     def _explain(self, result: Result) -> str:
+        # the robot's STATUS comes at 10 Hz: right after the handshake (ping answers from HELLO)
+        # none may have arrived yet; wait for the first one rather than print the state as '?'
+        deadline = time.monotonic() + STATUS_WAIT
+        while self.link.last_status is None and time.monotonic() < deadline:
+            time.sleep(0.01)
         status = self.link.last_status
         state = RobotState(status.state).name if status and status.state in RobotState._value2member_map_ else '?'
         # STATUS comes at 10 Hz: a fault latched a moment ago may not be in it yet
