@@ -34,6 +34,7 @@ from .errors import SimInputError, SimProcessError, TransportError
 from .truth import JumpTruth
 
 SERVE_PRIORITY = 5          # SCHED_FIFO, below the driver's link process (10)
+FIRMWARE_PYTHON_PRIORITY = 4   # SCHED_RR, below the shim's simulation thread (SCHED_RR 5)
 REDOCK_WAIT = 1.0           # s the re-dock may take to show in the plant
 PR_SET_PDEATHSIG = 1
 ERRORS = {'SimInputError': SimInputError, 'TransportError': TransportError}
@@ -69,6 +70,13 @@ def _child_main(fd: int) -> None:
     firmware = not hasattr(server, 'fw')
     if firmware:
         priority = 'firmware in the loop: simulation thread scheduled by the shim'
+        if getattr(server.config, 'speed', 1.0) <= 1.0:
+            # the simulation thread calls the Python BNO055 model at 150 Hz and needs the
+            # interpreter lock: a thread of ours preempted by a normal task while holding it
+            # stalled the simulated MCU behind real time (a jump then read 60.6 / 68.7 % against
+            # 63.0 % under one CPU hog). Real-time round robin just below the simulation thread:
+            # these threads mostly sleep, and are never preempted by normal tasks while holding it.
+            priority += '; Python threads ' + raise_priority(FIRMWARE_PYTHON_PRIORITY, round_robin=True)
     elif server.config.speed <= 1.0:
         priority = raise_priority(SERVE_PRIORITY) + lock_memory()   # before the request thread starts
     else:
