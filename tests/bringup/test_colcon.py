@@ -31,7 +31,8 @@ def workspace(tmp_path_factory) -> Path:
     b = subprocess.run([str(colcon), 'build', '--event-handlers', 'console_direct-'], cwd=ws,
                        env=_clean_env(), capture_output=True, text=True, timeout=300)
     assert b.returncode == 0, b.stdout[-3000:] + b.stderr[-3000:]
-    assert 'Summary: 5 packages finished' in b.stdout, b.stdout[-2000:]
+    n = len([p for p in (ROOT / 'src').iterdir() if (p / 'package.xml').is_file()])
+    assert f'Summary: {n} packages finished' in b.stdout, b.stdout[-2000:]
     return ws
 
 

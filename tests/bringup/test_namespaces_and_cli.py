@@ -64,7 +64,8 @@ def test_two_namespaced_stacks_keep_their_parameters(tmp_path):
         assert 'wind_speed' in param(domain, 'list', '/robot2/clover_driver')
 
         # a snapshot of discovery: on a loaded machine a node may be seen only in a later one
-        want = {'/robot1/clover_driver', '/robot2/clover_driver', '/robot1/clover_sim', '/robot2/clover_analysis'}
+        want = {'/robot1/clover_driver', '/robot2/clover_driver', '/robot1/clover_sim', '/robot2/clover_analysis',
+            '/robot1/clover_up'}
         seen = []
         wait_until(lambda: want <= set(seen.append(json.loads(clover(domain, 'node', 'list', '--json').stdout))
                                        or seen[-1]), 60, 'node list')

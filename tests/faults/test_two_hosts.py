@@ -24,6 +24,7 @@ from pathlib import Path
 
 import pytest
 
+from clover_msgs_py.contract import qos
 from clover_bringup.config import config_path
 
 from ..ros_harness import NodeProcess, ros_domain, ros_env, wait_until
@@ -299,14 +300,22 @@ def test_driver_and_operator_on_two_hosts_survive_a_5s_link_cut(hosts, tmp_path)
     figures['stream_resumes_after_link_up_s'] = first_after[0] - t_up
     before = stream.between(0, t_cut)
     figures['stamp_gap_s'] = first_after[1] - before[-1][1]
-    assert before[-1][1] < t_cut + 0.2 and first_after[1] > t_up - 0.5, (before[-1], first_after, t_cut, t_up)
+    # echo subscribes reliably to the reliable publisher (as ros2 topic echo adapts its QoS): once
+    # the link is back, the publisher re-sends what its history (qos.SENSOR_PUB: depth samples,
+    # 1 s at 150 Hz) still holds, older stamps first, then the current stream
+    history_s = qos.SENSOR_PUB.depth / 150
+    assert before[-1][1] < t_cut + 0.2 and first_after[1] > t_up - history_s - 0.5, \
+        (before[-1], first_after, t_cut, t_up)
     stamps = [s for _, s in list(stream.samples)]
     backwards = [(i, a, b) for i, (a, b) in enumerate(zip(stamps, stamps[1:])) if b <= a]
     assert not backwards, f'IMU stamps not increasing at {len(backwards)} places: {backwards[:5]} of {len(stamps)}'
     time.sleep(1.0)
     t_rate = time.time()
     time.sleep(2.0)
-    assert len(stream.between(t_rate, t_rate + 2.0)) > 200, 'the stream did not resume at its rate'
+    current = stream.between(t_rate, t_rate + 2.0)
+    assert len(current) > 200, 'the stream did not resume at its rate'
+    lag = sorted(arrival - stamp for arrival, stamp in current)[len(current) // 2]
+    assert lag < 0.2, f'the resumed stream arrives {lag:.3f} s after its stamps (median): not current'
 
     # nothing crashed; the operator sees the driver again, and its serial link was never lost
     for name, p in (('sim', sim), ('driver', driver), ('analysis', analysis)):

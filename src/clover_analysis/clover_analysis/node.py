@@ -54,6 +54,9 @@ class AnalysisNode(Node):
         self.pub_report = self.create_publisher(DiagnosticStatus, names.JUMP_REPORT, qos.EVENTS)
         self.pub_eff = self.create_publisher(Float64, names.JUMP_EFFICIENCY, qos.EVENTS)
         self.pub_session = self.create_publisher(DiagnosticStatus, names.JUMP_SESSION, qos.EVENTS)
+        # an empty session from the start (latched): a late client (clover status) learns from it
+        # whether there is a report to wait for
+        self.pub_session.publish(report_status(session_stats([], self.params), f'{names.ANALYSIS_NODE}: session'))
         sub = self.create_subscription(Imu, names.IMU_DATA_RAW, self._on_imu, qos.SENSOR_SUB_LOSSLESS)
         # ready once matched to a publisher of imu/data_raw (docs/interfaces.md, Readiness)
         self.readiness = ReadinessReporter(self, lambda: {'imu/data_raw matched': sub.get_publisher_count() > 0})

@@ -15,7 +15,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from std_srvs.srv import SetBool, Trigger
 
 from clover_msgs_py.contract import names, qos
-from clover_msgs_py.contract.convert import jump_report_from_status
+from clover_msgs_py.contract.convert import jump_report_from_status, session_stats_from_status
 from clover_msgs_py.errors import InputError
 
 from .message_text import message_to_dict
@@ -135,6 +135,8 @@ def _status(args) -> int:
     with OperatorClient(args.namespace) as client:
         diags = client.collect(DiagnosticArray, names.DIAGNOSTICS, qos.DIAGNOSTICS)
         reports = client.collect(DiagnosticStatus, names.JUMP_REPORT, qos.EVENTS)
+        sessions = client.collect(DiagnosticStatus, names.JUMP_SESSION, qos.EVENTS)
+        ready = client.collect(DiagnosticArray, names.READY, qos.READINESS_SUB)
 
         def driver_status():
             for arr in reversed(diags):
@@ -144,11 +146,31 @@ def _status(args) -> int:
             return None
         st = wait_for(driver_status, args.timeout)
         # the last report (transient local) comes once matched to the analysis node's publisher:
-        # wait for that match (a loaded machine may take seconds), then briefly for the report
+        # wait for that match (a loaded machine may take seconds) when an analysis node is
+        # expected, then for its jump/session (latched, published from the node's start): when
+        # it counts a jump, for the report too
         report_sub = next(s for s in client.node.subscriptions if s.topic_name.endswith('/' + names.JUMP_REPORT))
-        if client.node.count_publishers(report_sub.topic_name) and \
-                wait_for(lambda: reports or report_sub.get_publisher_count() > 0, args.timeout):
-            wait_for(lambda: reports, 1.0)
+        analysis = names.qualified(names.ANALYSIS_NODE, args.namespace)
+
+        def analysis_expected() -> bool | None:
+            # in the graph, or named by the latched clover/ready of a `clover up` stack
+            if analysis in {names.qualified(n, ns) for n, ns in client.node.get_node_names_and_namespaces()}:
+                return True
+            if ready:
+                return analysis in {s.name for s in ready[-1].status}
+            return None
+        if st is not None:
+            # the driver is known: the graph (or clover/ready) shortly says whether analysis runs
+            wait_for(lambda: analysis_expected() is not None, 2.0)
+        if analysis_expected() and wait_for(lambda: reports or report_sub.get_publisher_count() > 0, args.timeout):
+            def counted() -> int:      # the latched history comes oldest first: the largest count
+                return max((session_stats_from_status(m).n_jumps for m in list(sessions)), default=0)
+            wait_for(lambda: reports or sessions, args.timeout)
+            # the rest of the history follows in the same burst; an incomplete jump is reported,
+            # not counted: a short wait for either
+            wait_for(lambda: reports or counted() > 0, 1.0)
+            if not reports and counted() > 0:
+                wait_for(lambda: reports, args.timeout)
     if st is None:
         return _print_result(args, False, 'no driver diagnostics (is `clover up` running in this ROS domain?)')
     values = {kv.key: kv.value for kv in st.values}
