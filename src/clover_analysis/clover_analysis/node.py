@@ -11,7 +11,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import Imu, TimeReference
@@ -20,6 +20,7 @@ from std_msgs.msg import Float64
 from clover_model import load_params
 from clover_msgs_py.contract import names, qos
 from clover_msgs_py.contract.convert import event_message, ns_from_time, report_status
+from clover_msgs_py.contract.executor import light_executor
 from clover_msgs_py.contract.readiness import ReadinessReporter
 from clover_msgs_py.contract.stopping import spin_until, stop_on_signals
 from clover_msgs_py.errors import CloverError
@@ -94,10 +95,11 @@ def main(args=None) -> int:
         print(f'clover_analysis_node: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    executor = SingleThreadedExecutor()
+    # rclpy's EventsExecutor (clover_msgs_py.contract.executor): no wait set rebuilt per IMU sample
+    executor = light_executor(node.context)
     executor.add_node(node)
     try:
-        spin_until(executor, stop, node.context)
+        spin_until(executor, stop, node.context, period=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -1,4 +1,4 @@
-"""The executor for the recorder (the stack's busiest subscriber: every topic, 300+ messages/s).
+"""The executor for the recorder and the analysis node (the stack's busiest subscribers).
 
 rclpy's SingleThreadedExecutor rebuilds its wait set in Python for every message: at 150 Hz
 IMU (300+ messages/s for the recorder) that was most of those nodes' CPU (bench/resources.py).
@@ -7,9 +7,9 @@ new-message callback instead, with no wait set. It picks up entities created whi
 (a topic the recorder discovers later: tests/bringup/test_record_replay.py,
 test_topics_appearing_while_recording_lose_nothing), and it has no guard conditions, which
 the recorder does not use. Where it is missing (an older rclpy) the SingleThreadedExecutor is used.
-Not (yet) for the analysis node: on it, `clover up --sim` gave no live jump report in three of
-three runs (its best-effort imu/data_raw subscription; the recorder's are reliable), cause not
-found; it stays on the SingleThreadedExecutor (docs/reliability.md).
+The analysis node went back to the SingleThreadedExecutor once (no live jump report in three of
+three runs): that was its best-effort imu/data_raw subscription losing samples under load, on
+either executor; it subscribes reliably now (qos.SENSOR_SUB_LOSSLESS) and spins here too.
 """
 from __future__ import annotations
 

@@ -22,7 +22,7 @@ def stop_on_signals() -> threading.Event:
     return stop
 
 
-def spin_until(executor, stop: threading.Event, context=None) -> None:
+def spin_until(executor, stop: threading.Event, context=None, period: float | None = None) -> None:
     """Spin `executor` until `stop` is set (or the context goes away); call from the main thread.
 
     The executor spins on a thread of its own, without a timeout: rclpy's spin_once(timeout)
@@ -35,7 +35,10 @@ def spin_until(executor, stop: threading.Event, context=None) -> None:
     def spin() -> None:
         try:
             while not stop.is_set() and (context is None or context.ok()):
-                executor.spin_once()
+                if period is None:
+                    executor.spin_once()
+                else:                      # the EventsExecutor: its untimed spin busy-waits
+                    executor.spin_once(timeout_sec=period)
         except BaseException as exc:   # noqa: BLE001 - handed to the caller's thread
             failure.append(exc)
         finally:
