@@ -78,12 +78,16 @@ def run(args) -> int:
         code = _live(args, directory, state)
     finally:
         state.save(directory)
+    ignoring = signal.getsignal(signal.SIGINT) is signal.SIG_IGN   # set by an interrupt (_jumps)
     print(f'session: writing the report into {directory}', file=sys.stderr, flush=True)
     summary = _build(directory, state, args.params)
     print(_one_line(summary))
     print(f'report: {directory / "report.md"}')
     if state.status == 'interrupted':
         print(f'interrupted: continue with `clover session --resume {directory}`', file=sys.stderr)
+    if ignoring:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
     return code
 
 
@@ -212,7 +216,8 @@ def _live(args, directory: Path, state: SessionState) -> int:
                 robot.close_recording()
                 progress.say(f'session: recorded {part}')
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:   # not while an interrupt finishes
+            signal.signal(signal.SIGTERM, previous)
 
 
 def _jumps(args, directory, state: SessionState, robot, part: str, progress: _Progress) -> int:
@@ -279,7 +284,11 @@ def _jumps(args, directory, state: SessionState, robot, part: str, progress: _Pr
         state.status = 'done'
         return 0
     except KeyboardInterrupt:
-        progress.say('session: interrupted: stopping the reel and disarming')
+        # a second Ctrl-C (or SIGTERM) must not cut the safe stop or the report short
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        progress.say('session: interrupted: stopping the reel and disarming (further Ctrl-C ignored '
+                     'until the report is written)')
         robot.make_safe()
         if attempt is not None:
             attempt.reason = 'interrupted by the operator'
