@@ -219,6 +219,11 @@ def test_driver_and_operator_on_two_hosts_survive_a_5s_link_cut(hosts, tmp_path)
 
     # discovery over the veth: the operator's echo gets IMU samples from the other namespace
     stream = Stream(hosts)
+    # the control starts once the local analysis node exists and has matched the driver's stream
+    # (its readiness log line): the subscription it then checks for is a fact, not a race
+    wait_until(lambda: re.search(r'\]: ready$', analysis.output(), re.M) or not analysis.alive(), 60,
+               'the analysis node ready: ' + analysis.output()[-1500:])
+    assert analysis.alive(), analysis.output()[-2000:]
     localhost = subprocess.Popen(    # control: a LOCALHOST participant on the operator side sees no driver
         hosts.argv(hosts.operator, sys.executable, '-m', 'clover_bringup.cli', 'topics', '--json'),
         env={**hosts.env, 'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST'}, stdout=subprocess.PIPE, text=True)

@@ -12,6 +12,15 @@ def test_node_readiness_round_trips_through_diagnostic_status():
     assert ok.ready and ok.to_status().level[0] == 0 and ok.to_status().message == 'ready'
 
 
+def test_subscriptions_travel_with_the_readiness_but_are_not_conditions():
+    r = Readiness('/clover/clover_analysis', (('imu/data_raw matched', True),), '',
+                  ('/clover/imu/data_raw', '/clover/jump/truth'))
+    st = r.to_status()
+    assert {kv.key: kv.value for kv in st.values}['subscribes'] == '/clover/imu/data_raw,/clover/jump/truth'
+    back = Readiness.from_status(st)
+    assert back == r and back.ready and back.missing == []
+
+
 def test_stack_is_ready_only_when_every_expected_node_is():
     s = StackReadiness({'driver': '/clover/clover_driver', 'record': '/clover_recorder'})
     assert not s.ready and 'record: no readiness from /clover_recorder yet' in s.text()

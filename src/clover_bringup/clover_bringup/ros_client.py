@@ -243,19 +243,24 @@ class OperatorClient:
         return text
 
     def topic_types(self, wait: float = 5.0) -> dict[str, list[str]]:
-        """{absolute topic name: [type names]} once discovery has resolved the nodes there are.
+        """{absolute topic name: [type names]} once discovery has resolved the nodes there are,
+        without the topics only this client uses (its own readiness probes).
 
         Resolved: at least one other node is in the graph and each one has its publishers listed
-        (every rclpy node publishes at least rosout and parameter_events); when a `clover up`
-        stack is in the graph, also its latched clover/ready was heard and every node named
-        there is among them. After `wait` s: what is known by then."""
-        from diagnostic_msgs.msg import DiagnosticArray
+        (every rclpy node publishes at least rosout and parameter_events); each node publishing
+        clover/readiness here was heard and the subscriptions it names there are listed (DDS
+        announces a node's readers apart from its writers); when a `clover up` stack is in the
+        graph, also its latched clover/ready was heard and every node named there is among them.
+        After `wait` s: what is known by then."""
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
         from clover_msgs_py.contract import qos
-        from clover_msgs_py.contract.readiness import STACK_STATUS_NAME
+        from clover_msgs_py.contract.readiness import STACK_STATUS_NAME, Readiness
         from .stack_ready import NODE_NAME as STACK_NODE
 
         ready_msgs = self.collect(DiagnosticArray, names.READY, qos.READINESS_SUB)
+        node_msgs = self.collect(DiagnosticStatus, names.READINESS, qos.READINESS_SUB)
+        readiness_topic = names.qualified(names.READINESS, self.namespace)
         me = self.node.get_fully_qualified_name()
         stack_node = names.qualified(STACK_NODE, self.namespace)
 
@@ -264,10 +269,19 @@ class OperatorClient:
             known.pop(me, None)
             if not known:
                 return False
-            for n, ns in known.values():
+            heard = {m.name: Readiness.from_status(m) for m in list(node_msgs)}
+            for fqn, (n, ns) in known.items():
                 try:
-                    if not self.node.get_publisher_names_and_types_by_node(n, ns):
+                    pubs = {t for t, _ in self.node.get_publisher_names_and_types_by_node(n, ns)}
+                    if not pubs:
                         return False
+                    if readiness_topic in pubs:
+                        r = heard.get(fqn)
+                        if r is None:
+                            return False
+                        subs = {t for t, _ in self.node.get_subscriber_names_and_types_by_node(n, ns)}
+                        if not set(r.subscribes) <= subs:
+                            return False
                 except Exception:   # noqa: BLE001 - the node left the graph meanwhile
                     return False
             if stack_node in known:
@@ -278,7 +292,15 @@ class OperatorClient:
                     return False
             return True
         wait_for(resolved, wait)
-        return dict(self.node.get_topic_names_and_types())
+        return {topic: types for topic, types in self.node.get_topic_names_and_types()
+                if not self._only_mine(topic)}
+
+    def _only_mine(self, topic: str) -> bool:
+        """True if every endpoint of `topic` in the graph belongs to this client's node."""
+        me = (self.node.get_name(), self.node.get_namespace())
+        ends = (list(self.node.get_publishers_info_by_topic(topic))
+                + list(self.node.get_subscriptions_info_by_topic(topic)))
+        return bool(ends) and all((e.node_name, e.node_namespace) == me for e in ends)
 
     def resolve_topic(self, topic: str, wait: float = 5.0) -> tuple[str, str]:
         """(absolute name, type) of `topic` (absolute, or relative to the namespace), once a

@@ -2,7 +2,9 @@
 
 Every node of the stack publishes one latched diagnostic_msgs/DiagnosticStatus on
 `clover/readiness` (name = the node's fully qualified name, level OK when every condition
-holds, WARN otherwise, one KeyValue per condition: 'true' / 'false'), re-published whenever a
+holds, WARN otherwise, one KeyValue per condition: 'true' / 'false', and one KeyValue
+'subscribes': the absolute names of the node's subscriptions, comma-separated, so that a client
+listing the graph knows which of them discovery has still to show), re-published whenever a
 condition changes. `clover up` aggregates the nodes it started into a latched
 DiagnosticArray on `clover/ready` (first status: the stack as a whole) and a std_srvs/Trigger
 service `clover/ready`. Clients wait on those instead of sleeping.
@@ -24,6 +26,7 @@ OK = 0                              # DiagnosticStatus levels
 WARN = 1
 STACK_ENV = 'CLOVER_STACK'          # set by `clover up` for its children: 'clover up'
 STACK_STATUS_NAME = 'clover: stack'
+SUBSCRIBES_KEY = 'subscribes'       # KeyValue of a node's subscriptions (see the module docstring)
 
 
 @dataclass(frozen=True)
@@ -32,6 +35,7 @@ class Readiness:
     node: str
     conditions: tuple[tuple[str, bool], ...]
     stack: str = ''                  # 'clover up' when started by it (clients then wait on the stack)
+    subscribes: tuple[str, ...] = ()  # absolute names of the node's subscriptions (not a condition)
 
     @property
     def ready(self) -> bool:
@@ -48,18 +52,22 @@ class Readiness:
         values = [KeyValue(key=k, value='true' if ok else 'false') for k, ok in self.conditions]
         if self.stack:
             values.append(KeyValue(key='stack', value=self.stack))
+        if self.subscribes:
+            values.append(KeyValue(key=SUBSCRIBES_KEY, value=','.join(self.subscribes)))
         return DiagnosticStatus(level=bytes([OK if self.ready else WARN]), name=self.node,
                                 message=self.text(), hardware_id='clover', values=values)
 
     @classmethod
     def from_status(cls, status: DiagnosticStatus) -> Readiness:
-        conds, stack = [], ''
+        conds, stack, subscribes = [], '', ()
         for kv in status.values:
             if kv.key == 'stack':
                 stack = kv.value
+            elif kv.key == SUBSCRIBES_KEY:
+                subscribes = tuple(t for t in kv.value.split(',') if t)
             else:
                 conds.append((kv.key, kv.value == 'true'))
-        return cls(status.name, tuple(conds), stack)
+        return cls(status.name, tuple(conds), stack, subscribes)
 
 
 class StackReadiness:
@@ -136,7 +144,8 @@ class ReadinessReporter:
     def update(self) -> None:
         if not self._node.context.ok():
             return      # shutting down: the lost match is the stop itself, not news (no rosout)
-        r = Readiness(self._name, tuple(self._check().items()), self._stack)
+        r = Readiness(self._name, tuple(self._check().items()), self._stack,
+                      tuple(sorted({s.topic_name for s in self._node.subscriptions})))
         if r != self.current:
             self.current = r
             try:
