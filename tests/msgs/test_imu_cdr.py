@@ -8,7 +8,9 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Imu
 
 from clover_msgs_py.contract.convert import ImuConverter, ImuNoise
-from clover_msgs_py.contract.imu_cdr import ImuCdr
+import pytest
+
+from clover_msgs_py.contract.imu_cdr import ImuCdr, ImuCdrError, read_imu
 from clover_msgs_py.protocol import ImuSample
 
 i16 = st.integers(-32768, 32767)
@@ -46,3 +48,23 @@ def test_orientation_reported_then_not():
         assert same_cdr(data_b, serialize_message(data), 'imu_link')
     msg = deserialize_message(cdr(without, 10**18)[1], Imu)
     assert msg.orientation_covariance[0] == -1.0 and msg.orientation.w == 0.0
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.floats(-400, 400), st.floats(-400, 400), st.floats(-400, 400),
+       st.integers(-2**31, 2**31 - 1), st.integers(0, 999_999_999),
+       st.sampled_from(['imu_link', 'i', 'imu', 'a_longer_frame_id', '', 'élan']))
+def test_read_imu_reads_what_rclpy_serialized(ax, ay, az, sec, nanosec, frame_id):
+    msg = Imu()
+    msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id = sec, nanosec, frame_id
+    msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z = ax, ay, az
+    msg.angular_velocity.x = 7.0                 # neighbours must not leak into the result
+    msg.linear_acceleration_covariance[0] = 9.0
+    assert read_imu(serialize_message(msg)) == (sec * 10**9 + nanosec, frame_id, (ax, ay, az))
+
+
+def test_read_imu_refuses_what_is_not_an_imu():
+    good = serialize_message(Imu())
+    for bad in (b'', b'\x00\x01\x00\x00', good[:60], b'\x07\x07' + good[2:]):
+        with pytest.raises(ImuCdrError):
+            read_imu(bad)

@@ -19,8 +19,9 @@ from std_msgs.msg import Float64
 
 from clover_model import load_params
 from clover_msgs_py.contract import names, qos
-from clover_msgs_py.contract.convert import event_message, ns_from_time, report_status
+from clover_msgs_py.contract.convert import event_message, report_status
 from clover_msgs_py.contract.executor import light_executor
+from clover_msgs_py.contract.imu_cdr import ImuCdrError, read_imu
 from clover_msgs_py.contract.readiness import ReadinessReporter
 from clover_msgs_py.contract.stopping import spin_until, stop_on_signals
 from clover_msgs_py.errors import CloverError
@@ -58,15 +59,23 @@ class AnalysisNode(Node):
         # an empty session from the start (latched): a late client (clover status) learns from it
         # whether there is a report to wait for
         self.pub_session.publish(report_status(session_stats([], self.params), f'{names.ANALYSIS_NODE}: session'))
-        sub = self.create_subscription(Imu, names.IMU_DATA_RAW, self._on_imu, qos.SENSOR_SUB_LOSSLESS)
+        self.bad_messages = 0
+        # raw: the three numbers it needs read from the CDR bytes (3 us, against 33 us for rclpy's
+        # Imu object; contract.imu_cdr.read_imu)
+        sub = self.create_subscription(Imu, names.IMU_DATA_RAW, self._on_imu, qos.SENSOR_SUB_LOSSLESS, raw=True)
         # ready once matched to a publisher of imu/data_raw (docs/interfaces.md, Readiness)
         self.readiness = ReadinessReporter(self, lambda: {'imu/data_raw matched': sub.get_publisher_count() > 0})
         self.get_logger().info(f'analysing {self.resolve_topic_name(names.IMU_DATA_RAW)}')
 
-    def _on_imu(self, msg: Imu) -> None:
-        a = msg.linear_acceleration
-        self._publish(self.detector.feed(ns_from_time(msg.header.stamp), (a.x, a.y, a.z)),
-                      msg.header.frame_id)
+    def _on_imu(self, cdr: bytes) -> None:
+        try:
+            stamp_ns, frame_id, accel = read_imu(cdr)
+        except ImuCdrError as exc:
+            self.bad_messages += 1
+            self.get_logger().error(f'{names.IMU_DATA_RAW}: {exc} ({self.bad_messages} so far)',
+                                    throttle_duration_sec=5.0)
+            return
+        self._publish(self.detector.feed(stamp_ns, accel), frame_id)
 
     def _publish(self, events, frame_id: str) -> None:
         now = self.get_clock().now().nanoseconds

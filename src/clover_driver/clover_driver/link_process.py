@@ -18,9 +18,11 @@ import ctypes
 import dataclasses
 import itertools
 import logging
-import queue
+import os
+import pickle
 import signal
 import socket
+import struct
 import subprocess
 import sys
 import threading
@@ -59,59 +61,31 @@ def _child_main(fd: int) -> None:
     _warm_up(config)
     priority = raise_priority()        # before the threads start: they inherit it
     priority += lock_memory()
-    send_lock = threading.Lock()
     last_snap = [0.0]
-    outbox: queue.SimpleQueue = queue.SimpleQueue()
-
-    def send(item) -> None:
-        with send_lock:
-            try:
-                conn.send(item)
-            except (OSError, EOFError, BrokenPipeError):
-                pass
-
-    def sender() -> None:
-        # the pipe blocks when the node lags (a loaded machine): only this thread waits then,
-        # never the I/O thread, which just queues
-        while True:
-            item = outbox.get()
-            if item is None:
-                return
-            batch = item
-            while True:                # coalesce what piled up into one send
-                try:
-                    more = outbox.get_nowait()
-                except queue.Empty:
-                    break
-                if more is None:
-                    send(batch)
-                    return
-                batch = batch + more
-            send(batch)
+    outbox = _Outbox(fd)
 
     def sink(events: list) -> None:
-        out = []
+        batch = []
         for ev in events:
             if isinstance(ev, CommandDone):
                 token = ev.pending.token
                 if isinstance(token, int):
                     err = ev.pending.error
-                    out.append(('done', token, ev.pending.result,
+                    batch.append(('done', token, ev.pending.result,
                                 None if err is None else (type(err).__name__, str(err))))
             elif type(ev) is ImuOut:
                 # 150 Hz: plain values pickle in a tenth of the dataclasses' time (measured)
-                out.append((IMU_TAG, ev.stamp_ns, tuple(ev.sample.__dict__.values())))
+                batch.append((IMU_TAG, ev.stamp_ns, tuple(ev.sample.__dict__.values())))
             else:
-                out.append(ev)
+                batch.append(ev)
         now = time.monotonic()
-        if any(isinstance(ev, LinkOut) for ev in out) or now - last_snap[0] > SNAPSHOT_EVERY:
+        if any(isinstance(ev, LinkOut) for ev in batch) or now - last_snap[0] > SNAPSHOT_EVERY:
             last_snap[0] = now
-            out.append(('snap', {**link.snapshot(), 'priority': priority}))
-        if out:
-            outbox.put(out)
+            batch.append(('snap', {**link.snapshot(), 'priority': priority}))
+        if batch:
+            post(batch)
 
-    sending = threading.Thread(target=sender, name='clover-link-sender', daemon=True)
-    sending.start()
+    post = outbox.post
     link = RobotLink(config, None, sink=sink)
     link.start()
     stop_reel = True
@@ -133,13 +107,81 @@ def _child_main(fd: int) -> None:
                 break
     finally:
         link.stop(stop_reel=stop_reel)
-        outbox.put([('snap', {**link.snapshot(), 'priority': priority}), ('stopped',)])
-        outbox.put(None)
-        sending.join(timeout=5.0)
+        post([('snap', {**link.snapshot(), 'priority': priority}), ('stopped',)])
+        outbox.close(timeout=5.0)
         try:
             conn.close()
         except OSError:
             pass
+
+
+class _Outbox:
+    """The child's events to the node, written by the I/O thread itself while the pipe takes
+    them (a non-blocking send: no thread hand-off per IMU sample, measured 1.7 % of a core for
+    the hand-off alone); what the pipe cannot take at once (the node lags on a loaded machine)
+    goes to a writer thread, so the I/O thread never waits. The bytes are those of
+    multiprocessing's Connection.send (length prefix, pickle): the node reads with Connection."""
+
+    def __init__(self, fd: int) -> None:
+        self._sock = socket.socket(fileno=os.dup(fd))
+        self._lock = threading.Lock()
+        self._backlog: list[bytes] = []     # bytes not yet written, in order
+        self._busy = False                  # the writer thread holds bytes it is writing
+        self._closing = False
+        self._wake = threading.Event()
+        self._gone = False                  # the node's end is closed: nothing to deliver to
+        self._writer = threading.Thread(target=self._write_backlog, name='clover-link-writer', daemon=True)
+        self._writer.start()
+
+    def post(self, item) -> None:
+        payload = pickle.dumps(item, protocol=pickle.HIGHEST_PROTOCOL)
+        data = struct.pack('!i', len(payload)) + payload
+        with self._lock:
+            if self._gone:
+                return
+            if self._backlog or self._busy:
+                self._backlog.append(data)
+                self._wake.set()
+                return
+            try:
+                n = self._sock.send(data, socket.MSG_DONTWAIT)
+            except BlockingIOError:
+                n = 0
+            except OSError:
+                self._gone = True
+                return
+            if n < len(data):
+                self._backlog.append(data[n:])
+                self._wake.set()
+
+    def _write_backlog(self) -> None:
+        while True:
+            self._wake.wait()
+            with self._lock:
+                if not self._backlog:
+                    self._wake.clear()
+                    if self._closing:
+                        return
+                    continue
+                chunk = b''.join(self._backlog)
+                self._backlog.clear()
+                self._busy = True
+            try:
+                self._sock.sendall(chunk)
+            except OSError:
+                with self._lock:
+                    self._gone = True
+                    self._backlog.clear()
+            with self._lock:
+                self._busy = False
+
+    def close(self, timeout: float) -> None:
+        """Write what is left (up to `timeout` s), then close this end's duplicate."""
+        with self._lock:
+            self._closing = True
+            self._wake.set()
+        self._writer.join(timeout)
+        self._sock.close()
 
 
 def _warm_up(config: DriverConfig) -> None:

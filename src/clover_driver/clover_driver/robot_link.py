@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import os
 import queue
 import select
 import threading
@@ -30,6 +31,7 @@ __all__ = ['LinkListener', 'LinkState', 'LinkStats', 'RobotLink']
 log = logging.getLogger(__name__)
 READ_TIMEOUT = 0.01          # s: the port's read timeout (ports without a file descriptor)
 MAX_WAIT = 0.02              # s: the I/O loop waits for bytes until the session's next deadline, at most this
+READ_CHUNK = 4096         # bytes per read: a burst of frames in one system call
 PORT_ERRORS = (serial.SerialException, OSError, TypeError, AttributeError)
 # TypeError/AttributeError: pyserial's posix read after the fd vanished
 
@@ -226,7 +228,13 @@ class RobotLink:
         ready, _, _ = select.select([fd], [], [], max(0.0, min(MAX_WAIT, wait)))
         if not ready:
             return b''
-        return port.read(port.in_waiting or 1)   # readable but empty: pyserial raises (hang-up)
+        # straight from the (non-blocking) fd: pyserial's read would ask in_waiting and select
+        # again, three system calls per IMU frame instead of one
+        data = os.read(fd, READ_CHUNK)
+        if not data:   # readable but empty: the device hung up (pyserial raises the same)
+            raise serial.SerialException('device reports readiness to read but returned no data '
+                                         '(device disconnected or multiple access on port?)')
+        return data
 
     def _open(self) -> None:
         cfg = self.config

@@ -91,6 +91,9 @@ def sensor_chain(f_body: np.ndarray, t0: float, rate_hz: float, phase: float, rn
     return t, a, sat
 
 
+SETTLED = 1e-9     # m/s^2: the chain is at its steady state (a millionth of an ADC count)
+
+
 @dataclass(frozen=True)
 class McuClock:
     """The MCU's free-running microsecond counter: true time -> uint32 stamp (offset, drift, wrap)."""
@@ -117,6 +120,12 @@ class ImuSynth:
         self._last = np.array([0.0, 0.0, STANDARD_GRAVITY])
         self._R = self.config.rotation()
         self.accel_range_g = float(self.config.accel_range_g)   # SET_PARAM ACCEL_RANGE_G changes it
+        self._zi_unit = signal.sosfilt_zi(self._sos)[:, :, None]   # steady state per unit input
+        self._steady_lim = None       # the clip limit for which the chain sits at its steady state
+        c = self.config               # the mounting quaternion is constant: computed once
+        self._quat = (int(round(math.cos(c.tilt / 2) * QUAT_LSB_PER_UNIT)),
+                      -int(round(math.sin(c.tilt / 2) * math.cos(c.tilt_azimuth) * QUAT_LSB_PER_UNIT)),
+                      -int(round(math.sin(c.tilt / 2) * math.sin(c.tilt_azimuth) * QUAT_LSB_PER_UNIT)))
 
     def _filtered(self, t: float, plant) -> tuple[np.ndarray, float]:
         """Run the internal 1 kHz chain up to t; (low-passed sensor-frame force, vibration level)."""
@@ -129,6 +138,14 @@ class ImuSynth:
         n = int((t - self._t_int) / dt) + 1
         if n <= 0:
             return self._last, float(plant.vibration(np.array([t]))[0])
+        t_last = self._t_int + dt * (n - 1)
+        quiet = plant.quiet(self._t_int, t_last)
+        if quiet and self._steady_lim == lim:
+            # at rest (docked or landed, reel off) with the filter settled: the chain's output is
+            # its constant input, as the 1 kHz loop would compute it to within 1e-9 m/s^2
+            self._t_int = t_last + dt
+            return self._last, 0.0
+        self._steady_lim = None
         ts = self._t_int + dt * np.arange(n)
         self._t_int = ts[-1] + dt
         c = self.config
@@ -148,15 +165,22 @@ class ImuSynth:
                 z2 = b2 * xi - a2 * yi
             self._zi = np.stack([z1, z2])[None]
             self._last = yi
+        if quiet:
+            f_rest = x[-1]                # the constant input of a plant at rest
+            steady = self._zi_unit * f_rest[None, None, :]
+            if np.abs(self._last - f_rest).max() < SETTLED and np.abs(self._zi - steady).max() < SETTLED:
+                self._zi, self._last, self._steady_lim = steady, f_rest.copy(), lim
         return self._last, float(vib[-1])
 
     def sample(self, t: float, plant, t_us: int) -> ImuSample:
         """The IMU frame for true time t (s), stamped t_us (MCU clock)."""
         c = self.config
         f, vib = self._filtered(t, plant)
-        rng = self._rng
-        fx, fy, fz = f + rng.normal(0.0, c.accel_noise, 3)
-        fx += vib * 0.3 * c.vibration_g * STANDARD_GRAVITY * rng.standard_normal()
+        # one draw for the sample, in the order of separate draws (3 accel, vibration, then gyro
+        # noise and vibration per axis): the same numbers, a sixth of the calls
+        z = self._rng.standard_normal(10).tolist()
+        fx, fy, fz = (f[0] + c.accel_noise * z[0], f[1] + c.accel_noise * z[1], f[2] + c.accel_noise * z[2])
+        fx += vib * 0.3 * c.vibration_g * STANDARD_GRAVITY * z[3]
         limit = self.accel_range_g * STANDARD_GRAVITY
         sat = SatFlag.NONE
         raw = []
@@ -166,16 +190,14 @@ class ImuSynth:
                 value = math.copysign(limit, value)
             raw.append(int(round(value * ACCEL_LSB_PER_MPS2)))
         gyro = []
-        for _ in range(3):
-            w = rng.normal(0.0, c.gyro_noise) + vib * 0.05 * rng.standard_normal()
+        for k in (4, 6, 8):
+            w = c.gyro_noise * z[k] + vib * 0.05 * z[k + 1]
             if abs(w) >= GYRO_RANGE:
                 sat |= SatFlag.GYRO
                 w = math.copysign(GYRO_RANGE, w)
             gyro.append(int(round(w * GYRO_LSB_PER_RADPS)))
-        qw = int(round(math.cos(c.tilt / 2) * QUAT_LSB_PER_UNIT))
-        qx = int(round(math.sin(c.tilt / 2) * math.cos(c.tilt_azimuth) * QUAT_LSB_PER_UNIT))
-        qy = int(round(math.sin(c.tilt / 2) * math.sin(c.tilt_azimuth) * QUAT_LSB_PER_UNIT))
-        return ImuSample(t_us=t_us, qw=qw, qx=-qx, qy=-qy, qz=0, gx=gyro[0], gy=gyro[1], gz=gyro[2],
+        qw, qx, qy = self._quat
+        return ImuSample(t_us=t_us, qw=qw, qx=qx, qy=qy, qz=0, gx=gyro[0], gy=gyro[1], gz=gyro[2],
                          ax=raw[0], ay=raw[1], az=raw[2], sat=int(sat))
 
     def aux(self, t_us: int) -> ImuAux:

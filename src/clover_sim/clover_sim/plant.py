@@ -97,3 +97,14 @@ class Plant:
         for start, end, frac in self._winds[-3:]:
             out[(t >= start) & (t < end)] = frac
         return out
+
+    def quiet(self, t0: float, t1: float) -> bool:
+        """True if over [t0, t1] no jump is in progress and the reel is off (exactly the cases
+        where specific_force is g along z and vibration 0), so the sensor sees a plant at rest."""
+        for jump in self.jumps[-2:]:
+            if jump.t_release <= t1 and t0 < jump.t_release + jump.profile.duration:
+                return False
+        for start, end, frac in self._winds[-3:]:
+            if frac and start <= t1 and t0 < end:
+                return False
+        return True

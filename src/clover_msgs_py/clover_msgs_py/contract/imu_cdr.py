@@ -1,4 +1,6 @@
-"""imu/data_raw and imu/data as serialized sensor_msgs/Imu (CDR bytes), for the 150 Hz path.
+"""imu/data_raw and imu/data as serialized sensor_msgs/Imu (CDR bytes), for the 150 Hz path;
+and the reverse for the analysis node: stamp, frame id and acceleration read straight from the
+bytes (`read_imu`, 3 us against rclpy's 33 us deserialization into an Imu object, measured).
 
 rclpy publishes `bytes` as an already serialized message. Filling an Imu object and letting
 rclpy convert it costs ~40 us per publish (measured); one struct.pack of the same fields ~2 us.
@@ -15,6 +17,7 @@ from __future__ import annotations
 
 import struct
 
+from ..errors import InputError
 from ..protocol import ImuSample
 from ..protocol.scaling import ACCEL_LSB_PER_MPS2, GYRO_LSB_PER_RADPS, QUAT_LSB_PER_UNIT
 
@@ -53,3 +56,29 @@ class ImuCdr:
         else:
             data = self._struct.pack(*head, 0.0, 0.0, 0.0, 0.0, *_NOT_REPORTED, *tail)
         return raw, data
+
+
+class ImuCdrError(InputError):
+    """Bytes that are not a serialized sensor_msgs/Imu."""
+
+
+_HEAD = struct.Struct('<iII')                  # stamp sec, nanosec, frame_id length (with its NUL)
+_HEAD_BE = struct.Struct('>iII')
+_ACCEL_OFFSET = (4 + 9 + 3 + 9) * 8             # linear_acceleration after 25 doubles
+_ACCEL = struct.Struct('<3d')
+_ACCEL_BE = struct.Struct('>3d')
+
+
+def read_imu(cdr: bytes) -> tuple[int, str, tuple[float, float, float]]:
+    """(stamp in ns, frame_id, linear_acceleration (x, y, z)) of a serialized sensor_msgs/Imu in
+    CDR (either byte order, as any ROS 2 publisher may send); ImuCdrError if it is not one."""
+    if len(cdr) < 4 + _HEAD.size or cdr[0] != 0 or cdr[1] not in (0, 1):
+        raise ImuCdrError(f'not a CDR-encapsulated message ({len(cdr)} bytes)')
+    head, accel = (_HEAD, _ACCEL) if cdr[1] == 1 else (_HEAD_BE, _ACCEL_BE)
+    sec, nanosec, n = head.unpack_from(cdr, 4)
+    end = 4 + 12 + n
+    start = end + (-(end - 4) % 8) + _ACCEL_OFFSET
+    if n == 0 or len(cdr) < start + 24 + 9 * 8 or cdr[end - 1] != 0:
+        raise ImuCdrError(f'{len(cdr)} bytes are not a sensor_msgs/Imu (frame_id length {n})')
+    frame_id = cdr[4 + 12:end - 1].decode('utf-8', errors='replace')
+    return sec * 1_000_000_000 + nanosec, frame_id, accel.unpack_from(cdr, start)
