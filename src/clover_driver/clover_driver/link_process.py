@@ -14,13 +14,11 @@ from its I/O thread, through a pipe to a receiver thread here, which calls the l
 """
 from __future__ import annotations
 
-import ctypes
 import dataclasses
 import itertools
 import logging
 import os
 import pickle
-import signal
 import socket
 import struct
 import subprocess
@@ -33,6 +31,7 @@ from typing import Callable
 
 from clover_msgs_py.protocol import (MESSAGE_TYPES, Deframer, DeframerStats, Heartbeat, HelloReply, ImuSample,
                                      Message, Result, TimeEcho, encode)
+from clover_msgs_py.child_process import child_connection, spawn
 from clover_msgs_py.sched import lock_memory, raise_priority
 
 from .config import DriverConfig
@@ -43,20 +42,13 @@ from .session import (CommandDone, HelloOut, ImuOut, LinkOut, LinkState, LinkSta
 
 SNAPSHOT_EVERY = 0.25        # s between diagnostics snapshots from the child
 IMU_TAG = 'i'                # (IMU_TAG, stamp_ns, ImuSample field values): an ImuOut on the pipe
-PR_SET_PDEATHSIG = 1
 
 
 # ---- the child --------------------------------------------------------------------------
 
 def _child_main(fd: int) -> None:
     """Entry point of the link process: a RobotLink, requests from the pipe, events to it."""
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, signal.SIG_IGN)      # the node stops us (or its death: EOF / PDEATHSIG)
-    try:
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-    except (OSError, AttributeError):
-        pass
-    conn = Connection(fd)
+    conn = child_connection(fd)     # the node stops us (or its death: EOF / PDEATHSIG)
     config = conn.recv()
     _warm_up(config)
     priority = raise_priority()        # before the threads start: they inherit it
@@ -234,12 +226,7 @@ class LinkProcess:
     # ---- lifecycle ----------------------------------------------------------------------
 
     def start(self) -> None:
-        mine, theirs = socket.socketpair()
-        # a plain interpreter (not multiprocessing's spawn, which would re-import the node and rclpy)
-        self._proc = subprocess.Popen([sys.executable, '-m', 'clover_driver.link_process', str(theirs.fileno())],
-                                      pass_fds=[theirs.fileno()], stdin=subprocess.DEVNULL)
-        theirs.close()
-        self._conn = Connection(mine.detach())
+        self._proc, self._conn = spawn('clover_driver.link_process')
         self._send(self.config)
         self._receiver = threading.Thread(target=self._receive, name='clover-link-receiver', daemon=True)
         self._receiver.start()

@@ -15,11 +15,8 @@ through a receiver thread to the node's callbacks; redock() and stop() are reque
 """
 from __future__ import annotations
 
-import ctypes
 import itertools
 import logging
-import signal
-import socket
 import subprocess
 import sys
 import threading
@@ -27,6 +24,7 @@ import time
 from multiprocessing.connection import Connection
 from typing import Callable
 
+from clover_msgs_py.child_process import LockedSender, child_connection, spawn
 from clover_msgs_py.errors import CloverError
 from clover_msgs_py.sched import lock_memory, raise_priority
 
@@ -36,7 +34,6 @@ from .truth import JumpTruth
 SERVE_PRIORITY = 5          # SCHED_FIFO, below the driver's link process (10)
 FIRMWARE_PYTHON_PRIORITY = 4   # SCHED_RR, below the shim's simulation thread (SCHED_RR 5)
 REDOCK_WAIT = 1.0           # s the re-dock may take to show in the plant
-PR_SET_PDEATHSIG = 1
 ERRORS = {'SimInputError': SimInputError, 'TransportError': TransportError}
 
 
@@ -44,21 +41,9 @@ ERRORS = {'SimInputError': SimInputError, 'TransportError': TransportError}
 
 def _child_main(fd: int) -> None:
     """Entry point of the serving process: build the server, serve, answer requests."""
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, signal.SIG_IGN)     # the node stops us (or its death: EOF / PDEATHSIG)
-    try:
-        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-    except (OSError, AttributeError):
-        pass
-    conn = Connection(fd)
-    send_lock = threading.Lock()
+    conn = child_connection(fd)     # the node stops us (or its death: EOF / PDEATHSIG)
+    send = LockedSender(conn)
 
-    def send(item) -> None:
-        with send_lock:
-            try:
-                conn.send(item)
-            except (OSError, EOFError, BrokenPipeError):
-                pass
     args = conn.recv()
     from . import sim_cli
     try:
@@ -146,12 +131,7 @@ class ServeProcess:
     def start(self, timeout: float = 60.0) -> str:
         """Start the child and wait until it serves; its device path. Raises the child's
         SimInputError / TransportError, or SimProcessError if it dies or stays silent."""
-        mine, theirs = socket.socketpair()
-        # a plain interpreter (not multiprocessing's spawn, which would re-import the node and rclpy)
-        self._proc = subprocess.Popen([sys.executable, '-m', 'clover_sim.serve_process', str(theirs.fileno())],
-                                      pass_fds=[theirs.fileno()], stdin=subprocess.DEVNULL)
-        theirs.close()
-        self._conn = Connection(mine.detach())
+        self._proc, self._conn = spawn('clover_sim.serve_process')
         self._send(self._args)
         self._receiver = threading.Thread(target=self._receive, name='clover-sim-receiver', daemon=True)
         self._receiver.start()

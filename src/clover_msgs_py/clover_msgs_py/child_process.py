@@ -1,0 +1,55 @@
+"""A helper process the node owns, talking over a socket pair (the driver's link, the virtual
+robot's serving loop): the node side spawns it, the child side sets itself up.
+
+A plain interpreter (`python -m MODULE FD`), not multiprocessing's spawn, which would re-import
+the node and rclpy. The child ignores SIGINT/SIGTERM (the node stops it: a request, the pipe's
+EOF, or the node's death through PR_SET_PDEATHSIG), so a Ctrl-C of the node's process group
+cannot cut it off before it has stopped the robot's reel.
+"""
+from __future__ import annotations
+
+import ctypes
+import signal
+import socket
+import subprocess
+import sys
+import threading
+from multiprocessing.connection import Connection
+
+PR_SET_PDEATHSIG = 1
+
+
+def spawn(module: str) -> tuple[subprocess.Popen, Connection]:
+    """Start `python -m module FD` with the other end of a socket pair; (process, our end)."""
+    mine, theirs = socket.socketpair()
+    proc = subprocess.Popen([sys.executable, '-m', module, str(theirs.fileno())],
+                            pass_fds=[theirs.fileno()], stdin=subprocess.DEVNULL)
+    theirs.close()
+    return proc, Connection(mine.detach())
+
+
+def child_connection(fd: int) -> Connection:
+    """The child's end, after ignoring SIGINT/SIGTERM and asking to die with its parent."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    except (OSError, AttributeError):
+        pass
+    return Connection(fd)
+
+
+class LockedSender:
+    """`send(item)` on a Connection from several threads; a closed peer is not an error here
+    (the other side is gone: its reader reports that)."""
+
+    def __init__(self, conn: Connection) -> None:
+        self._conn = conn
+        self._lock = threading.Lock()
+
+    def __call__(self, item) -> None:
+        with self._lock:
+            try:
+                self._conn.send(item)
+            except (OSError, EOFError, BrokenPipeError):
+                pass
