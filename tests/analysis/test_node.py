@@ -12,11 +12,13 @@ import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Imu, TimeReference
 from std_msgs.msg import Float64
 
 from clover_msgs_py.contract import names, qos
 from clover_msgs_py.contract.convert import jump_report_from_status, time_from_ns
+from clover_msgs_py.contract.readiness import Readiness
 from clover_analysis.detector import RobotFigures, analyze_samples
 
 from clover_sim.domain import generate
@@ -41,12 +43,24 @@ def test_node_reports_equal_offline_detector_on_replayed_randomised_data():
     node.create_subscription(TimeReference, names.JUMP_EVENTS, got['events'].append, qos.EVENTS)
     node.create_subscription(Float64, names.JUMP_EFFICIENCY, got['eff'].append, qos.EVENTS)
     node.create_subscription(DiagnosticStatus, names.JUMP_SESSION, got['session'].append, qos.EVENTS)
-    pub = node.create_publisher(Imu, names.IMU_DATA_RAW, qos.SENSOR_PUB)
+    readiness = []
+    node.create_subscription(DiagnosticStatus, names.READINESS, readiness.append, qos.READINESS_SUB)
+    # the test's publisher keeps every sample until acknowledged (the production one keeps 1 s):
+    # the comparison below is about the detector, not about a node stalled by a loaded machine
+    keep_all = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=len(st), reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.VOLATILE)
+    pub = node.create_publisher(Imu, names.IMU_DATA_RAW, keep_all)
+    analysis = names.qualified(names.ANALYSIS_NODE, names.NAMESPACE)
+
+    def node_ready():   # the node's own readiness: its subscription matched our publisher
+        return any(m.name == analysis and Readiness.from_status(m).ready for m in readiness)
     try:
-        deadline = time.monotonic() + 20
-        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+        # both ends matched (our publisher seeing the subscription is not enough: the node's reader
+        # may not know our writer yet, and drops what it sends until it does)
+        deadline = time.monotonic() + 60
+        while not (pub.get_subscription_count() > 0 and node_ready()) and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.1)
-        assert pub.get_subscription_count() > 0, 'node did not subscribe'
+        assert pub.get_subscription_count() > 0 and node_ready(), 'node did not subscribe: ' + str(readiness[-1:])
         t0 = time.monotonic()
         for i, (s, xyz) in enumerate(zip(st.tolist(), a.tolist())):
             # at the robot's own pace (a best-effort sensor stream): the node keeps up on a busy
@@ -60,7 +74,7 @@ def test_node_reports_equal_offline_detector_on_replayed_randomised_data():
             pub.publish(m)
             if i % 20 == 0:
                 rclpy.spin_once(node, timeout_sec=0)
-        deadline = time.monotonic() + 20
+        deadline = time.monotonic() + 60      # it ends as soon as all arrived
         while not (len(got['report']) >= 2 and len(got['session']) >= 2
                    and len(got['events']) >= 6) and time.monotonic() < deadline:
             rclpy.spin_once(node, timeout_sec=0.1)
