@@ -29,6 +29,7 @@ FAST = frozenset((
 PROCESS_DIRS = ('bringup/', 'faults/', 'conformance/', 'firmware/')
 PROCESS = frozenset((
     'test_ros_smoke.py', 'sim/test_pty.py', 'sim/test_node.py', 'driver/test_driver_node.py',
+    'driver/test_ros_surface.py',
     'analysis/test_node.py', 'analysis/test_cli.py', 'model/test_cli.py',
 ))
 

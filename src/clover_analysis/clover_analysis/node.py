@@ -6,9 +6,10 @@ certain, each finished jump on jump/report, jump/efficiency and an updated jump/
 from __future__ import annotations
 
 import sys
+import time
 
 import rclpy
-from diagnostic_msgs.msg import DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.executors import ExternalShutdownException
@@ -19,14 +20,18 @@ from std_msgs.msg import Float64
 
 from clover_model import load_params
 from clover_msgs_py.contract import names, qos
-from clover_msgs_py.contract.convert import event_message, ns_from_time, report_status
+from clover_msgs_py.contract.convert import event_message, ns_from_time, report_status, time_from_ns
 from clover_msgs_py.contract.executor import light_executor
-from clover_msgs_py.contract.readiness import ReadinessReporter
+from clover_msgs_py.contract.readiness import ReadinessReporter, steady_timer
 from clover_msgs_py.contract.stopping import spin_until, stop_on_signals
 from clover_msgs_py.errors import CloverError
 
 from .detector import DetectorConfig, RobotFigures, StreamingDetector, session_stats
 from .errors import AnalysisInputError
+
+OK, WARN = 0, 1             # DiagnosticStatus levels
+SAMPLES_STALE = 1.0         # s without an IMU sample: /diagnostics says WARN
+DIAGNOSTICS_PERIOD = 1.0    # s (docs/interfaces.md: 1 Hz)
 
 THRESHOLDS = ('push_g', 'min_push', 'max_push_time', 'release_level_g', 'rest_window',
               'rest_tolerance_g', 'freefall_g', 'quiet_window', 'air_dv', 'min_flight', 'max_flight',
@@ -58,12 +63,22 @@ class AnalysisNode(Node):
         # an empty session from the start (latched): a late client (clover status) learns from it
         # whether there is a report to wait for
         self.pub_session.publish(report_status(session_stats([], self.params), f'{names.ANALYSIS_NODE}: session'))
-        sub = self.create_subscription(Imu, names.IMU_DATA_RAW, self._on_imu, qos.SENSOR_SUB_LOSSLESS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, qos.DIAGNOSTICS)
+        self._samples = 0
+        self._last_sample = None          # monotonic time of the last IMU sample
+        self._events = 0
+        self._rate_prev = (time.monotonic(), 0)
+        self._sub = sub = self.create_subscription(Imu, names.IMU_DATA_RAW, self._on_imu,
+                                                   qos.SENSOR_SUB_LOSSLESS)
+        # steady clock: /diagnostics goes on with use_sim_time true and no /clock
+        steady_timer(self, DIAGNOSTICS_PERIOD, self._publish_diagnostics)
         # ready once matched to a publisher of imu/data_raw (docs/interfaces.md, Readiness)
         self.readiness = ReadinessReporter(self, lambda: {'imu/data_raw matched': sub.get_publisher_count() > 0})
         self.get_logger().info(f'analysing {self.resolve_topic_name(names.IMU_DATA_RAW)}')
 
     def _on_imu(self, msg: Imu) -> None:
+        self._samples += 1
+        self._last_sample = time.monotonic()
         a = msg.linear_acceleration
         self._publish(self.detector.feed(ns_from_time(msg.header.stamp), (a.x, a.y, a.z)),
                       msg.header.frame_id)
@@ -72,6 +87,8 @@ class AnalysisNode(Node):
         now = self.get_clock().now().nanoseconds
         for ev in events:
             self.pub_events.publish(event_message(ev.kind, ev.time_ns, now, frame_id))
+            self._events += 1
+            self.get_logger().debug(f'event {ev.kind} of jump {ev.jump} at {ev.time_ns / 1e9:.3f} s')
             if ev.report is None:
                 continue
             self.pub_report.publish(report_status(ev.report, f'{names.ANALYSIS_NODE}: jump'))
@@ -80,6 +97,34 @@ class AnalysisNode(Node):
             stats = session_stats(self.detector.reports, self.params)
             self.pub_session.publish(report_status(stats, f'{names.ANALYSIS_NODE}: session'))
             self.get_logger().info(report_status(ev.report, '').message)
+
+
+    def _publish_diagnostics(self) -> None:
+        """`clover/analysis`: the subscription, the samples it brought, the detector's state."""
+        now = time.monotonic()
+        t_prev, n_prev = self._rate_prev
+        rate = (self._samples - n_prev) / (now - t_prev) if now > t_prev else 0.0
+        self._rate_prev = (now, self._samples)
+        matched = self._sub.get_publisher_count()
+        age = None if self._last_sample is None else now - self._last_sample
+        topic = self.resolve_topic_name(names.IMU_DATA_RAW)
+        if matched == 0:
+            level, message = WARN, f'no publisher of {topic}'
+        elif age is None or age > SAMPLES_STALE:
+            level, message = WARN, f'no samples on {topic} ' + ('yet' if age is None else f'for {age:.1f} s')
+        else:
+            level, message = OK, f'analysing {rate:.0f} Hz, {len(self.detector.reports)} jump(s)'
+        values = [('topic', topic), ('publishers_matched', str(matched)),
+                  ('samples', str(self._samples)), ('sample_rate_hz', f'{rate:.1f}'),
+                  ('last_sample_age_s', 'never' if age is None else f'{age:.3f}'),
+                  ('jumps', str(len(self.detector.reports))), ('events', str(self._events)),
+                  ('detector', self.detector.state)]
+        status = DiagnosticStatus(level=bytes([level]), name=f'{self.get_namespace().strip("/")}/analysis',
+                                  message=message, hardware_id='none',
+                                  values=[KeyValue(key=k, value=v) for k, v in values])
+        msg = DiagnosticArray(status=[status])
+        msg.header.stamp = time_from_ns(time.time_ns())
+        self.pub_diag.publish(msg)
 
 
 def main(args=None) -> int:

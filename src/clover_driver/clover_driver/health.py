@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from clover_msgs_py.protocol import Fault, ReelState, RobotState
+from clover_msgs_py.protocol import Fault, HelloReply, ReelState, RobotState
 
 from .robot_link import LinkState, RobotLink
 
@@ -22,6 +22,14 @@ def fault_names(bits: int) -> str:
     """'watchdog,estop' for a fault bit mask, 'none' for 0."""
     names = [f.name.lower() for f in Fault if f.value and bits & f.value]
     return ','.join(names) or 'none'
+
+
+def robot_identity(robot: HelloReply | None) -> str:
+    """The DiagnosticStatus hardware_id: the robot as its handshake names it (firmware version
+    and boot id: docs/protocol.md, HELLO_REPLY), not the port it is reached through."""
+    if robot is None:
+        return 'clover robot (not identified yet)'
+    return f'clover robot fw {robot.fw_major}.{robot.fw_minor}.{robot.fw_patch} boot {robot.boot_id:08x}'
 
 
 def link_health(link: RobotLink, imu_rate_hz: float) -> Health:   # or a LinkProcess (same attributes)
@@ -84,3 +92,32 @@ def _name(enum_cls, value: int) -> str:
         return enum_cls(value).name.lower()
     except ValueError:
         return f'unknown({value})'
+
+
+class LinkDigest:
+    """What changed on the link since the last look, as one-line debug texts (the node logs
+    them at DEBUG: retransmissions, command timeouts, framing errors, a new clock fit). Reads
+    the snapshots the link already sends; adds nothing to the link's own I/O thread."""
+
+    def __init__(self) -> None:
+        self._counts: dict[str, int] = {}
+        self._estimate = None
+
+    def lines(self, link) -> list[str]:   # a RobotLink or LinkProcess (stats, deframer, clock)
+        s, d, est = link.stats, link.deframer.stats, link.clock.estimate
+        out = []
+        for key, now, what in (('retransmissions', s.retransmissions, 'command frame(s) retransmitted'),
+                               ('command_timeouts', s.command_timeouts, 'command(s) timed out'),
+                               ('crc_errors', d.crc_errors, 'frame(s) failed the CRC'),
+                               ('resyncs', d.resyncs, 'deframer resync(s)'),
+                               ('reboots', s.reboots, 'robot reboot(s) seen')):
+            new = now - self._counts.get(key, 0)
+            self._counts[key] = now
+            if new > 0:
+                out.append(f'{new} {what} ({now} in total)')
+        if est is not None and est != self._estimate:
+            width = f'{est.bound_width_ns / 1e6:.3f} ms' if est.two_way else 'one-way'
+            out.append(f'clock fit: offset {est.offset_ns / 1e9:.6f} s, drift {est.drift * 1e6:.2f} ppm, '
+                       f'bound {width}')
+        self._estimate = est
+        return out

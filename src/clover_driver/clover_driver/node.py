@@ -16,6 +16,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.logging import LoggingSeverity
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -23,7 +24,7 @@ from sensor_msgs.msg import Imu, MagneticField, Temperature, TimeReference
 from std_srvs.srv import SetBool, Trigger
 
 from clover_msgs_py.contract import names, qos
-from clover_msgs_py.contract.readiness import ReadinessReporter
+from clover_msgs_py.contract.readiness import ReadinessReporter, steady_timer
 from clover_msgs_py.contract.stopping import spin_until, stop_on_signals
 from clover_msgs_py.contract.imu_cdr import ImuCdr
 from clover_msgs_py.contract.convert import (ImuNoise, mag_message, robot_event_message,
@@ -33,7 +34,7 @@ from clover_msgs_py.protocol import (ArmCmd, DisarmCmd, EstopCmd, Event, ImuAux,
 
 from .config import DriverConfig
 from .errors import CommandTimeout, DriverConfigError, LinkDown
-from .health import fault_names, link_health
+from .health import LinkDigest, fault_names, link_health, robot_identity
 from .link_process import LinkProcess
 from .parameters import RUNTIME_PARAMETERS, descriptor
 from .robot_link import LinkState
@@ -84,8 +85,11 @@ class DriverNode(Node):
         self._rate_prev = (time.monotonic(), 0)
         self._last_imu = -1e9          # monotonic time of the last IMU sample published
         self._late_seen = 0
+        self._digest = LinkDigest()        # debug lines: what changed on the link since the last tick
+        self._link_state = LinkState.DISCONNECTED
         self.link = LinkProcess(self.config, self)
-        self.create_timer(1.0 / self.config.diagnostics_rate, self._publish_diagnostics)
+        # steady clock: /diagnostics goes on with use_sim_time true and no /clock
+        steady_timer(self, 1.0 / self.config.diagnostics_rate, self._publish_diagnostics)
         self.readiness = ReadinessReporter(self, self._readiness)
         self.link.start()
         self.get_logger().info(f'driver on {self.config.port} at {self.config.baud} baud')
@@ -132,6 +136,8 @@ class DriverNode(Node):
         self.get_logger().info(f'robot event {msg.source} (id {event.event_id})')
 
     def on_link(self, state: LinkState, reason: str) -> None:
+        previous, self._link_state = self._link_state, state
+        self.get_logger().debug(f'link state {previous.value} -> {state.value} ({reason})')
         # rclpy forbids one call site logging at two severities: two calls.
         if state is LinkState.UP:
             self.get_logger().info(f'link {state.value}: {reason}')
@@ -235,9 +241,13 @@ class DriverNode(Node):
                                       f'{self.link.stats.heartbeat_gap_max * 1e3:.0f} ms '
                                       f'(link {self.link.priority or "in-process"})')
         self._late_seen = late
+        digest = self._digest.lines(self.link)
+        if digest and self.get_logger().is_enabled_for(LoggingSeverity.DEBUG):
+            for line in digest:
+                self.get_logger().debug(line)
         health = link_health(self.link, rate)
         status = DiagnosticStatus(level=bytes([health.level]), name=f'{self.get_namespace().strip("/")}/driver',
-                                  message=health.message, hardware_id=self.config.port,
+                                  message=health.message, hardware_id=robot_identity(self.link.robot),
                                   values=[KeyValue(key=k, value=v) for k, v in health.values])
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = time_from_ns(time.time_ns())

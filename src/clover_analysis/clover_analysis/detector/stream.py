@@ -53,6 +53,14 @@ class StreamingDetector:
         self.reports: list[JumpReport] = []
         self._untrimmed = 0                   # samples fed since the last _trim
 
+    @property
+    def state(self) -> str:
+        """'in flight' (take-off reported, landing not yet), 'push candidate' (a push being
+        decided) or 'waiting' (no candidate): for the node's /diagnostics."""
+        if self._started is not None:
+            return 'in flight'
+        return 'push candidate' if self._pending_from is not None else 'waiting'
+
     def feed(self, stamp_ns: int, accel_xyz, saturated: bool = False) -> list[Event]:
         """Add one sample; the events that became certain.
 

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock, ClockType
 
 from . import names
 
@@ -125,6 +126,12 @@ def stack_ready(msg: DiagnosticArray) -> tuple[bool, str]:
     return False, 'no stack status in the message'
 
 
+def steady_timer(node, period: float, callback):
+    """A node timer on the steady clock: it keeps firing with use_sim_time true and no /clock
+    (a timer on the node's ROS clock would wait for simulated time that never comes)."""
+    return node.create_timer(period, callback, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+
 class ReadinessReporter:
     """Node side: evaluates `check()` (condition name -> bool) every `period` s and publishes
     the node's Readiness on `topic` (latched) whenever it changes."""
@@ -138,7 +145,7 @@ class ReadinessReporter:
         self._stack = os.environ.get(STACK_ENV, '')
         self._pub = node.create_publisher(DiagnosticStatus, topic, READINESS_PUB)
         self.current: Readiness | None = None
-        self._timer = node.create_timer(period, self.update)
+        self._timer = steady_timer(node, period, self.update)
         self.update()
 
     def update(self) -> None:
