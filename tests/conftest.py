@@ -23,7 +23,7 @@ FAST = frozenset((
     'msgs/test_protocol.py', 'msgs/test_contract.py', 'msgs/test_readiness.py', 'msgs/test_bag.py',
     'model/test_model.py', 'model/test_params.py',
     'sim/test_firmware.py', 'sim/test_faults.py',
-    'driver/test_session.py', 'driver/test_clock.py', 'driver/test_version.py',
+    'driver/test_session.py', 'driver/test_clock.py', 'driver/test_version.py', 'driver/test_health.py',
     'analysis/test_segments.py',
 ))
 PROCESS_DIRS = ('bringup/', 'faults/', 'conformance/', 'firmware/')

@@ -101,7 +101,7 @@ class LinkDigest:
 
     def __init__(self) -> None:
         self._counts: dict[str, int] = {}
-        self._estimate = None
+        self._fit = ''
 
     def lines(self, link) -> list[str]:   # a RobotLink or LinkProcess (stats, deframer, clock)
         s, d, est = link.stats, link.deframer.stats, link.clock.estimate
@@ -115,9 +115,10 @@ class LinkDigest:
             self._counts[key] = now
             if new > 0:
                 out.append(f'{new} {what} ({now} in total)')
-        if est is not None and est != self._estimate:
+        if est is not None:
             width = f'{est.bound_width_ns / 1e6:.3f} ms' if est.two_way else 'one-way'
-            out.append(f'clock fit: offset {est.offset_ns / 1e9:.6f} s, drift {est.drift * 1e6:.2f} ppm, '
-                       f'bound {width}')
-        self._estimate = est
+            fit = f'clock fit: offset {est.offset_ns / 1e9:.6f} s, drift {est.drift * 1e6:.2f} ppm, bound {width}'
+            if fit != self._fit:            # a new fit that reads differently
+                out.append(fit)
+            self._fit = fit
         return out
