@@ -29,7 +29,7 @@ ROSDEP_KEYS = {
     'lz4': 'mcap-ros2-support',
 }
 ROS_PACKAGES = {'rclpy', 'rcl_interfaces', 'ament_index_python', 'builtin_interfaces', 'std_msgs',
-                'sensor_msgs', 'std_srvs', 'diagnostic_msgs'}
+                'sensor_msgs', 'std_srvs', 'diagnostic_msgs', 'launch', 'launch_ros'}
 
 # Declared run dependencies that no module imports, and why they are needed.
 NOT_IMPORTED = {
@@ -60,7 +60,8 @@ def imports_of(package: str, optional: bool = False) -> dict[str, str]:
     """{top-level module: first file that imports it} of one package's code: the required
     imports, or with `optional` the optional ones too."""
     found: dict[str, str] = {}
-    for path in sorted((SRC / package / package).rglob('*.py')):
+    # the package's modules and its launch files (share/<package>/launch: imported by ros2 launch)
+    for path in sorted([*(SRC / package / package).rglob('*.py'), *(SRC / package / 'launch').glob('*.py')]):
         tree = ast.parse(path.read_text(), str(path))
         parents = {c: p for p in ast.walk(tree) for c in ast.iter_child_nodes(p)}
         for node in ast.walk(tree):

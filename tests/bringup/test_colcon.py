@@ -74,6 +74,10 @@ def test_sourced_workspace_finds_its_own_files(workspace):
     assert bringup_cfg == str(install / 'clover_bringup' / 'share' / 'clover_bringup' / 'config' / 'sim.yaml')
     assert sim_params == str(install / 'clover_model' / 'share' / 'clover_model' / 'config' / 'demonstrator.yaml')
     assert driver.startswith(str(install / 'clover_driver'))
+    # what launch/clover.launch.py names: installed where `ros2 launch` and launch_ros look
+    assert (install / 'clover_bringup' / 'share' / 'clover_bringup' / 'launch' / 'clover.launch.py').is_file()
+    for pkg in ('clover_sim', 'clover_driver', 'clover_analysis'):
+        assert (install / pkg / 'lib' / pkg / f'{pkg}_node').is_file(), pkg
     # standard messages are not in the workspace: they come from the colcon venv's share/
     assert imu_msg.endswith('share/sensor_msgs/msg/Imu.msg') and Path(imu_msg).is_file()
 
