@@ -98,3 +98,66 @@ def test_no_jump_is_a_result_not_an_error(tmp_path):
     assert 'no jump' in r.stderr and len(r.stderr.strip().splitlines()) == 1
     r = _clover(p)
     assert r.returncode == 0 and 'no jump found' in r.stdout and 'Traceback' not in r.stderr
+
+
+def _clover_with_tty_stderr(*args):
+    """`clover analyze` with stderr on a pseudo-terminal and stdout on a pipe: (status, stdout, tty text)."""
+    import pty
+    master, slave = pty.openpty()
+    exe = os.path.join(os.path.dirname(sys.executable), 'clover')
+    proc = subprocess.Popen([exe, 'analyze', *map(str, args)], stdout=subprocess.PIPE, stderr=slave,
+                            stdin=subprocess.DEVNULL)
+    os.close(slave)
+    tty = b''
+    while True:
+        try:
+            chunk = os.read(master, 4096)
+        except OSError:          # EIO: every writer closed the terminal
+            break
+        if not chunk:
+            break
+        tty += chunk
+    out, _ = proc.communicate(timeout=120)
+    os.close(master)
+    return proc.returncode, out.decode(), tty.decode(errors='replace')
+
+
+def test_progress_on_a_terminal_only_and_never_in_the_json(recording):
+    path, _, st, _ = recording
+    n = len(st)
+    status, out, tty = _clover_with_tty_stderr(path, '--json')
+    assert status == 0, tty
+    assert json.loads(out)['summary']['n_jumps'] == 2            # stdout: the JSON alone
+    assert f'reading /clover/imu/data_raw: {n}/{n} samples (100 %)' in tty
+    assert 'detecting jumps in' in tty
+    assert tty.endswith('\r\x1b[K')                               # the line is erased at the end
+    piped = _clover(path, '--json')                               # stderr not a terminal: silent
+    assert piped.returncode == 0 and 'samples (' not in piped.stderr and piped.stderr == ''
+
+
+def test_progress_lines_are_throttled_but_show_each_phase_and_its_end():
+    from clover_analysis.analyze_cli import Progress
+
+    class Terminal(list):
+        def isatty(self):
+            return True
+
+        def write(self, text):
+            self.append(text)
+
+        def flush(self):
+            pass
+
+    term = Terminal()
+    progress = Progress(term, interval=60.0)
+    for done in range(0, 10_001, 1500):
+        progress('reading x', done, 10_000)
+    progress('reading x', 10_000, 10_000)
+    progress('detecting', 0, None)
+    progress.clear()
+    assert term == ['\r\x1b[Kreading x: 0/10000 samples (0 %)', '\r\x1b[Kreading x: 10000/10000 samples (100 %)',
+                    '\r\x1b[Kdetecting ...', '\r\x1b[K']
+    quiet = Progress(type('Pipe', (Terminal,), {'isatty': lambda self: False})())
+    quiet('reading x', 0, 10)
+    quiet.clear()
+    assert quiet.stream == []

@@ -8,6 +8,7 @@ import argparse
 import json
 import math
 import sys
+import time
 
 import clover_model as model
 from clover_msgs_py.bag import EXIT_PARTIAL
@@ -32,15 +33,52 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
+class Progress:
+    """One self-overwriting status line on stderr while a long recording is read and analysed;
+    silent unless stderr is a terminal (so never in a pipe, a log or the --json output)."""
+
+    def __init__(self, stream=None, interval: float = 0.2) -> None:
+        self.stream = stream if stream is not None else sys.stderr
+        self.on = self.stream.isatty()
+        self.interval = interval
+        self._last = (None, -1e9)          # (what, monotonic time) of the last line written
+        self._shown = False
+
+    def __call__(self, what: str, done: int, total: int | None) -> None:
+        if not self.on:
+            return
+        now = time.monotonic()
+        # throttled, except the first line of a phase and its last (done == total)
+        if what == self._last[0] and done != total and now - self._last[1] < self.interval:
+            return
+        self._last = (what, now)
+        if total:
+            text = f'{what}: {done}/{total} samples ({100 * done / total:.0f} %)'
+        else:
+            text = f'{what} ...'
+        self.stream.write(f'\r\033[K{text}')
+        self.stream.flush()
+        self._shown = True
+
+    def clear(self) -> None:
+        """Erase the line (before the results are printed)."""
+        if self._shown:
+            self.stream.write('\r\033[K')
+            self.stream.flush()
+            self._shown = False
+
+
 def analyze_file(path, topic=None, params_file=None, config: DetectorConfig = DetectorConfig(),
-                 on_damage=None):
+                 on_damage=None, progress=None):
     """(recording, reports, session stats) of one MCAP file; no jump is an empty list, not an error
-    (`on_damage`: see load_imu)."""
-    rec = load_imu(path, topic, on_damage)
+    (`on_damage`, `progress`: see load_imu)."""
+    rec = load_imu(path, topic, on_damage, progress)
     try:
         params = model.load_params(params_file)
     except model.ModelError as exc:
         raise AnalysisInputError(f'robot parameters: {exc}') from None
+    if progress is not None:
+        progress(f'detecting jumps in {len(rec.stamps_ns)} samples', 0, None)
     reports = analyze_arrays(rec.stamps_ns, rec.accel, None, RobotFigures.from_params(params),
                              config)
     return rec, reports, session_stats(reports, params)
@@ -54,10 +92,12 @@ def run(args: argparse.Namespace) -> int:
     """Handler of `clover analyze`."""
     damage: list = []
     rec = None
+    progress = Progress()
     try:
         rec, reports, stats = analyze_file(args.file, args.topic, args.params,
-                                           on_damage=damage.append)
+                                           on_damage=damage.append, progress=progress)
     finally:
+        progress.clear()
         if damage:          # the readable part was analysed: say what was not
             print(f'clover analyze: {args.file} is damaged (exit {EXIT_PARTIAL}): '
                   f'{damage[-1].notice("analysed", rec.topic if rec else args.topic)}',

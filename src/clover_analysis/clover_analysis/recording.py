@@ -11,6 +11,7 @@ from clover_msgs_py.contract import names
 from .errors import AnalysisInputError, NoImuTopicError
 
 IMU_TYPE = 'sensor_msgs/msg/Imu'
+PROGRESS_EVERY = 1500        # messages (10 s of a 150 Hz recording) between progress calls
 
 
 @dataclass(frozen=True, eq=False)
@@ -25,7 +26,10 @@ def pick_imu_topic(path, topic: str | None = None, on_damage=None) -> str:
     """The topic to analyze: `topic` if given, else the Imu topic, preferring */imu/data_raw.
 
     A damaged file: see clover_msgs_py.bag (`on_damage(health)`, else BagPartialError)."""
-    topics = list_topics(path, on_damage)
+    return _pick(list_topics(path, on_damage), path, topic)
+
+
+def _pick(topics, path, topic: str | None) -> str:
     imu = [t.name for t in topics if t.type_name == IMU_TYPE]
     if topic is not None:
         if topic not in imu:
@@ -38,15 +42,29 @@ def pick_imu_topic(path, topic: str | None = None, on_damage=None) -> str:
     return (raw or imu)[0]
 
 
-def load_imu(path, topic: str | None = None, on_damage=None) -> ImuRecording:
+def load_imu(path, topic: str | None = None, on_damage=None, progress=None) -> ImuRecording:
     """Read every readable Imu message of the chosen topic (BagError/NoImuTopicError: one-line
-    errors); a damaged file calls `on_damage(health)` (else raises BagPartialError)."""
-    name = pick_imu_topic(path, topic, on_damage)
+    errors); a damaged file calls `on_damage(health)` (else raises BagPartialError).
+
+    `progress(what, done, total)`, if given, is called before, every PROGRESS_EVERY messages
+    and after reading (total: the topic's message count, from the first pass over the file)."""
+    if progress is not None:
+        progress('scanning topics', 0, None)
+    topics = list_topics(path, on_damage)
+    name = _pick(topics, path, topic)
+    total = next(t.message_count for t in topics if t.name == name)
+    what = f'reading {name}'
     stamps, accel = [], []
+    if progress is not None:
+        progress(what, 0, total)
     for _, _, _, _, msg in read_messages(path, [name], on_damage):
+        if progress is not None and len(stamps) % PROGRESS_EVERY == 0:
+            progress(what, len(stamps), total)
         stamps.append(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)
         a = msg.linear_acceleration
         accel.append((a.x, a.y, a.z))
+    if progress is not None:
+        progress(what, len(stamps), total)
     if not stamps:
         raise AnalysisInputError(f'{path}: topic {name} has no messages')
     return ImuRecording(topic=name, stamps_ns=np.asarray(stamps, dtype=np.int64),
