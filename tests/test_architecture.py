@@ -73,6 +73,8 @@ def collect() -> dict[str, tuple[Path, list[Import]]]:
     for path in sorted(SRC.glob('*/*/**/*.py')):
         if any(p in ('build', 'test') or p.endswith('.egg-info') for p in path.relative_to(SRC).parts):
             continue
+        if path.relative_to(SRC).parts[1] != path.relative_to(SRC).parts[0]:
+            continue        # not in the package's module tree: a launch file (share/<pkg>/launch)
         name = module_name(path)
         is_pkg = path.name == '__init__.py'
         tree = ast.parse(path.read_text(encoding='utf-8'), str(path))
