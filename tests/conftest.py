@@ -23,12 +23,13 @@ FAST = frozenset((
     'msgs/test_protocol.py', 'msgs/test_contract.py', 'msgs/test_readiness.py', 'msgs/test_bag.py',
     'model/test_model.py', 'model/test_params.py',
     'sim/test_firmware.py', 'sim/test_faults.py',
-    'driver/test_session.py', 'driver/test_clock.py', 'driver/test_version.py',
-    'analysis/test_segments.py',
+    'driver/test_session.py', 'driver/test_clock.py', 'driver/test_version.py', 'driver/test_health.py',
+    'analysis/test_segments.py', 'bringup/test_launch_file.py',
 ))
 PROCESS_DIRS = ('bringup/', 'faults/', 'conformance/', 'firmware/')
 PROCESS = frozenset((
     'test_ros_smoke.py', 'sim/test_pty.py', 'sim/test_node.py', 'driver/test_driver_node.py',
+    'driver/test_ros_surface.py',
     'analysis/test_node.py', 'analysis/test_cli.py', 'model/test_cli.py',
 ))
 
