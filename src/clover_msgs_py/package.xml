@@ -15,6 +15,7 @@
   <exec_depend>ament_index_python</exec_depend>
   <!-- no rosdep key for mcap itself: the mcap-ros2-support pip rule brings mcap, lz4, zstandard -->
   <exec_depend>mcap-ros2-support</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

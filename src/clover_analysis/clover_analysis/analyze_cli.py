@@ -1,4 +1,4 @@
-"""`clover analyze FILE.mcap`: the jump detector on a recording; table, --json, --plot.
+"""`clover analyze BAG`: the jump detector on a recording; table, --json, --plot.
 
 A damaged recording (truncated, a chunk failing its CRC, no summary) is analysed as far as it is
 readable: what was lost goes to stderr and the exit status is 3 (partial) instead of 0."""
@@ -21,7 +21,7 @@ def register(subparsers) -> None:
     """Add the `analyze` subcommand to the clover dispatcher."""
     p = subparsers.add_parser('analyze', help='detect jumps in an MCAP recording of the IMU',
                               description=__doc__)
-    p.add_argument('file', help='MCAP recording (rosbag2 layout); a damaged one is read as far '
+    p.add_argument('file', metavar='BAG', help='recording: rosbag2 bag directory or .mcap file; a damaged one is read as far '
                    f'as it is readable (exit status {EXIT_PARTIAL}, what was lost on stderr)')
     p.add_argument('--topic', help='sensor_msgs/Imu topic (default: found, preferring */imu/data_raw)')
     p.add_argument('--json', action='store_true', help='print JSON instead of a table')

@@ -24,14 +24,14 @@ def register(subparsers) -> None:
     sub = p.add_subparsers(dest='bag_command', metavar='ACTION', required=True)
     c = sub.add_parser('check', help="a recording's health: records, chunks, CRCs, summary, topics",
                        description=f'Exit 0 intact, {EXIT_PARTIAL} damaged, 2 nothing readable.')
-    c.add_argument('path', metavar='PATH', help='MCAP recording')
+    c.add_argument('path', metavar='PATH', help='recording: rosbag2 bag directory or .mcap file')
     c.add_argument('--json', action='store_true', help='print the report as JSON')
     c.set_defaults(func=run_check)
     r = sub.add_parser('recover', help='write everything readable into a new, valid file',
                        description=f'Exit 0 the source was intact, {EXIT_PARTIAL} it was damaged '
                        '(OUT holds every readable message), 2 nothing readable.')
-    r.add_argument('path', metavar='PATH', help='MCAP recording (possibly damaged)')
-    r.add_argument('out', metavar='OUT', help='the file to write (must not be PATH)')
+    r.add_argument('path', metavar='PATH', help='recording, possibly damaged: bag directory or .mcap file')
+    r.add_argument('out', metavar='OUT', help='the .mcap file to write (must not be PATH\'s file)')
     r.add_argument('--compression', choices=('zstd', 'lz4', 'none'), default='zstd',
                    help='chunk compression of OUT (default zstd)')
     r.set_defaults(func=run_recover)

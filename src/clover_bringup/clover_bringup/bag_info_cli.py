@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 import sys
 import time
-from pathlib import Path
 
 from clover_msgs_py.bag import EXIT_PARTIAL, list_topics
 
@@ -17,7 +16,7 @@ def add_info(sub) -> None:
     """Add `info` to the `clover bag` actions."""
     i = sub.add_parser('info', help='files, size, duration, time range, topics with types and counts',
                        description=__doc__)
-    i.add_argument('path', metavar='PATH', help='MCAP recording')
+    i.add_argument('path', metavar='PATH', help='recording: rosbag2 bag directory or .mcap file')
     i.add_argument('--json', action='store_true', help='print the summary as JSON')
     i.set_defaults(func=run_info)
 
@@ -39,7 +38,7 @@ def run_info(args) -> int:
     topics = list_topics(args.path, on_damage=damage.append)    # BagError (exit 2): missing, not MCAP
     from clover_msgs_py.bag import check
     h = check(args.path)
-    doc = {'files': [str(Path(args.path))], 'size': h.size, 'storage_id': 'mcap',
+    doc = {'files': [h.path], 'size': h.size, 'storage_id': 'mcap',
            'duration_s': None if h.start_ns is None else (h.end_ns - h.start_ns) / 1e9,
            'start_ns': h.start_ns, 'end_ns': h.end_ns, 'messages': sum(t.message_count for t in topics),
            'topics': [{'name': t.name, 'type': t.type_name, 'count': t.message_count,

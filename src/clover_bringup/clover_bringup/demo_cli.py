@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import signal
 import subprocess
 import sys
@@ -42,8 +43,11 @@ def register(subparsers) -> None:
 def run(args) -> int:
     out = Path(args.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
-    for old in out.glob('clover-*.mcap'):
-        old.unlink()
+    for old in out.glob('clover-*'):            # earlier recordings: bag directories (or .mcap)
+        if old.is_dir():
+            shutil.rmtree(old)
+        else:
+            old.unlink()
     log_path = out / 'up.log'
     print(f'demo: starting virtual robot + driver + analysis + recorder (log: {log_path})', flush=True)
     previous = signal.signal(signal.SIGTERM, _interrupt)   # SIGTERM: the same clean stop as Ctrl-C
@@ -60,7 +64,7 @@ def run(args) -> int:
                 _stop(up)
     finally:
         signal.signal(signal.SIGTERM, previous)
-    recordings = sorted(out.glob('clover-*.mcap'))
+    recordings = sorted(out.glob('clover-*'))
     if interrupted:
         print('demo: interrupted: the stack is stopped (reel stopped first)'
               + (f', recording finalised: {recordings[-1]}' if recordings else ''), flush=True)

@@ -1,8 +1,10 @@
-"""`clover record OUT.mcap [--topics T ...] [--chunk-interval S] [--duration S]`.
+"""`clover record [OUT] [--topics T ...] [--chunk-interval S] [--duration S]`.
 
-Records every topic (or the given ones, also those that appear later) into a rosbag2-layout
-MCAP file; a status line goes to stderr about once a second. Ctrl-C / SIGTERM / --duration end
-the recording cleanly (summary written); a SIGKILL loses at most the last --chunk-interval.
+Records every topic (or the given ones, also those that appear later) into a rosbag2 bag
+directory OUT (OUT/metadata.yaml + OUT/OUT_0.mcap, as `ros2 bag record -s mcap` writes; default
+clover-<time>), or into a bare MCAP file when OUT ends in .mcap; a status line goes to stderr
+about once a second. Ctrl-C / SIGTERM / --duration end the recording cleanly (summary and
+metadata written); a SIGKILL loses at most the last --chunk-interval.
 """
 from __future__ import annotations
 
@@ -10,13 +12,13 @@ import argparse
 import sys
 import time
 
-from clover_msgs_py.errors import InputError
 
 from clover_msgs_py.contract import names
 
 from .recorder import RecorderStatus, start_recorder
 
 NODE_NAME = 'clover_recorder'
+DEFAULT_OUT = 'clover-%Y%m%d-%H%M%S'   # a bag directory, like ros2 bag's rosbag2_<time>
 
 
 def _positive(text: str) -> float:
@@ -31,9 +33,11 @@ def _positive(text: str) -> float:
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        'record', help='record ROS topics into an MCAP file (rosbag2 layout)',
+        'record', help='record ROS topics into a rosbag2 bag directory (MCAP storage)',
         description=__doc__.split('\n\n', 1)[1], formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument('out', metavar='OUT.mcap', help='file to write (overwritten)')
+    p.add_argument('out', metavar='OUT', nargs='?', default=None,
+                   help='bag directory to write (default clover-<time>; an earlier recording there '
+                        'is overwritten), or OUT.mcap for a bare MCAP file')
     p.add_argument('--topics', nargs='+', metavar='T',
                    help='topics to record (default: all but /rosout, /parameter_events); relative '
                         'names are relative to the stack namespace (imu/data_raw = /clover/imu/data_raw)')
@@ -64,9 +68,17 @@ def _executor(context):
     return light_executor(context)
 
 
+def delivers_message_info(executor) -> bool:
+    """Whether `executor` calls a subscription callback with MessageInfo (source_timestamp):
+    rclpy's Python executors do; the C++ EventsExecutor of rclpy 7.1.6 raises SystemError
+    there, so under it the recorder's publish time is the receive time (docs/recording.md)."""
+    from rclpy.executors import Executor
+    return isinstance(executor, Executor)
+
+
 def run(args) -> int:
-    if not args.out.endswith('.mcap'):
-        raise InputError(f'{args.out}: the output file name must end in .mcap')
+    if args.out is None:
+        args.out = time.strftime(DEFAULT_OUT)
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
@@ -93,11 +105,12 @@ def run(args) -> int:
         stack_ns = ns or names.NAMESPACE
         topics = None if args.topics is None else [names.qualified(t, stack_ns) for t in args.topics]
         expect = [names.qualified(t, stack_ns) for t in args.expect]
+        executor = _executor(context)
         recorder = start_recorder(node, args.out, topics,
                                   chunk_interval=args.chunk_interval,
-                                  compression=args.compression, on_status=show, expect=expect)
+                                  compression=args.compression, on_status=show, expect=expect,
+                                  message_info=delivers_message_info(executor))
         ReadinessReporter(node, recorder.readiness, topic=names.qualified(names.READINESS, ns or names.NAMESPACE))
-        executor = _executor(context)
         executor.add_node(node)
         deadline = None if args.duration is None else time.monotonic() + args.duration
         try:

@@ -3,20 +3,24 @@
 `Recorder` discovers topics (all of them, or the given names) on a timer, also while running,
 subscribes each with `raw=True` and a QoS compatible with every publisher seen at subscription
 time (reliable only if all are reliable, transient-local only if all offer it), and writes the
-CDR bytes with log time = receive time (the node clock) and publish time = the message's
-`header.stamp` when its first field is a std_msgs/Header (else the receive time). Each channel
-carries the publishers' offered QoS in rosbag2's `offered_qos_profiles` YAML.
+CDR bytes with log time = receive time (the node clock) and publish time = the middleware's
+`source_timestamp` of the message (rclpy's MessageInfo: when the publisher wrote it), as
+rosbag2's recorder does. With `message_info=False` (for rclpy 7.1.6's EventsExecutor, which
+raises SystemError on a callback that takes MessageInfo) the publish time is the receive time;
+never the header stamp. Each channel carries
+the publishers' offered QoS in rosbag2's `offered_qos_profiles` YAML (version 9: enums as
+strings). The output is a rosbag2 bag directory (clover_msgs_py.bag_metadata) unless the path
+ends in .mcap.
 
 Chunks are closed at least every `chunk_interval` seconds (and every `chunk_size` bytes), each
-followed by a provisional summary + footer, so after a SIGKILL the file is a complete MCAP that
-lacks only the open chunk (at most `chunk_interval` of data).
+followed by a provisional summary + footer and a new metadata.yaml, so after a SIGKILL the bag
+is complete and lacks only the open chunk (at most `chunk_interval` of data).
 
 `start_recorder(node, path, topics)` is the in-process entry (`clover up --record`); the caller
 spins `node` and calls `recorder.close()` at the end.
 """
 from __future__ import annotations
 
-import struct
 import threading
 import time
 from dataclasses import dataclass
@@ -30,6 +34,11 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 DEFAULT_EXCLUDE = frozenset(('/rosout', '/parameter_events'))
 SUBSCRIPTION_DEPTH = 1000        # queue per topic (raw messages are small; a burst must not drop)
 _INFINITE_NS = 2 ** 63 - 1
+# rmw's policy names (rmw_qos_*_policy_to_str), which rosbag2's metadata version 9 writes
+_HISTORY = {0: 'system_default', 1: 'keep_last', 2: 'keep_all'}
+_RELIABILITY = {0: 'system_default', 1: 'reliable', 2: 'best_effort', 4: 'best_available'}
+_DURABILITY = {0: 'system_default', 1: 'transient_local', 2: 'volatile', 4: 'best_available'}
+_LIVELINESS = {0: 'system_default', 1: 'automatic', 3: 'manual_by_topic', 5: 'best_available'}
 
 
 @dataclass(frozen=True)
@@ -49,15 +58,21 @@ def _duration_yaml(ns: int) -> str:
 
 
 def qos_yaml(profiles: Iterable[QoSProfile]) -> str:
-    """rosbag2's `offered_qos_profiles` YAML (integer enums, as Jazzy's rosbag2 writes)."""
+    """rosbag2's `offered_qos_profiles` YAML as Jazzy's rosbag2 writes it (version 9: the
+    policies by name, 'unknown' for a value rmw has no name for; infinite = 9223372036 s
+    854775807 ns)."""
+    def name(table: dict[int, str], value) -> str:
+        return table.get(int(value), 'unknown')
+
     out = []
     for q in profiles:
         out.append(
-            f'- history: {int(q.history)}\n  depth: {int(q.depth)}\n'
-            f'  reliability: {int(q.reliability)}\n  durability: {int(q.durability)}\n'
+            f'- history: {name(_HISTORY, q.history)}\n  depth: {int(q.depth)}\n'
+            f'  reliability: {name(_RELIABILITY, q.reliability)}\n'
+            f'  durability: {name(_DURABILITY, q.durability)}\n'
             f'  deadline:\n    {_duration_yaml(q.deadline.nanoseconds)}\n'
             f'  lifespan:\n    {_duration_yaml(q.lifespan.nanoseconds)}\n'
-            f'  liveliness: {int(q.liveliness)}\n'
+            f'  liveliness: {name(_LIVELINESS, q.liveliness)}\n'
             f'  liveliness_lease_duration:\n    '
             f'{_duration_yaml(q.liveliness_lease_duration.nanoseconds)}\n'
             f'  avoid_ros_namespace_conventions: '
@@ -76,19 +91,14 @@ def subscription_qos(offered: list[QoSProfile]) -> QoSProfile:
         durability=(DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE))
 
 
-def _has_header(cls) -> bool:
-    fields = cls.get_fields_and_field_types()
-    first = next(iter(fields.items()), (None, None))
-    return first == ('header', 'std_msgs/Header')
-
-
-def header_stamp_ns(cdr: bytes) -> int | None:
-    """header.stamp (ns) of a CDR message whose first field is a std_msgs/Header."""
-    if len(cdr) < 12:
-        return None
-    fmt = '<iI' if cdr[1] & 1 else '>iI'           # encapsulation: 0x0001 = CDR little endian
-    sec, nsec = struct.unpack_from(fmt, cdr, 4)
-    return sec * 1_000_000_000 + nsec
+def source_time_ns(info, received_ns: int) -> int:
+    """The publish time of a message: its MessageInfo source_timestamp (ns), else `received_ns`
+    (no MessageInfo, or a middleware that gives none)."""
+    try:
+        stamp = int(info['source_timestamp'])
+    except (KeyError, TypeError, ValueError):
+        return received_ns
+    return stamp if stamp > 0 else received_ns
 
 
 # ---------------------------------------------------------------- recorder
@@ -101,7 +111,7 @@ class Recorder:
                  compression: str = 'zstd', discovery_interval: float = 0.5,
                  on_status: Callable[[RecorderStatus], None] | None = None,
                  status_interval: float = 1.0, exclude: Iterable[str] = DEFAULT_EXCLUDE,
-                 expect: Iterable[str] = ()) -> None:
+                 expect: Iterable[str] = (), message_info: bool = True) -> None:
         self.node = node
         self.path = Path(path)
         self._wanted = None if topics is None else {self._resolve(t) for t in topics}
@@ -118,6 +128,7 @@ class Recorder:
         self._started = time.monotonic()
         self._closed = False
         self._clock = node.get_clock()
+        self._message_info = message_info
         self._on_status = on_status
         self._timers = [node.create_timer(discovery_interval, self.discover),
                         node.create_timer(chunk_interval, self.close_chunk)]
@@ -162,10 +173,12 @@ class Recorder:
             self.node.get_logger().warning(f'not recording {name}: {exc}')
             self._skipped.add(name)
             return
-        stamped = _has_header(cls)
-
-        def on_message(data: bytes, _topic=name, _stamped=stamped) -> None:
-            self._write(_topic, data, _stamped)
+        if self._message_info:
+            def on_message(data: bytes, info, _topic=name) -> None:
+                self._write(_topic, data, info)
+        else:
+            def on_message(data: bytes, _topic=name) -> None:
+                self._write(_topic, data, None)
 
         self._subs[name] = self.node.create_subscription(
             cls, name, on_message, subscription_qos(offered), raw=True)
@@ -173,13 +186,12 @@ class Recorder:
 
     # -- writing
 
-    def _write(self, topic: str, data: bytes, stamped: bool) -> None:
+    def _write(self, topic: str, data: bytes, info) -> None:
         now = self._clock.now().nanoseconds
-        publish = header_stamp_ns(data) if stamped else None
         with self._lock:
             if self._closed:
                 return
-            self._writer.write(topic, data, now, publish if publish else now)
+            self._writer.write(topic, data, now, source_time_ns(info, now))
             self._messages += 1
             self._bytes += len(data)
 

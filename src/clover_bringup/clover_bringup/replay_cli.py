@@ -1,6 +1,6 @@
-"""`clover replay FILE.mcap [--rate R] [--topics T ...] [--loop]`.
+"""`clover replay BAG [--rate R] [--topics T ...] [--loop]`.
 
-Re-publishes a rosbag2-layout MCAP recording with its recorded timing (log-time deltas divided
+Re-publishes a recording (a rosbag2 bag directory, or a bare .mcap file) with its recorded timing (log-time deltas divided
 by --rate) and the recorded offered QoS. The whole file is checked first: a missing file, one
 with nothing readable, a non-rosbag2 file, or a --topics name it does not have, is a one-line
 error (exit 2) and nothing is published. A damaged file (truncated, a chunk failing its CRC, no
@@ -25,7 +25,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         'replay', help='re-publish an MCAP recording with its timing',
         description=__doc__.split('\n\n', 1)[1], formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument('file', metavar='FILE.mcap', help='recording to play')
+    p.add_argument('file', metavar='BAG', help='recording to play: bag directory or .mcap file')
     p.add_argument('--rate', type=_positive, default=1.0, metavar='R',
                    help='playback speed factor (default 1; 2 = twice as fast)')
     p.add_argument('--topics', nargs='+', metavar='T', help='only these topics (default all)')

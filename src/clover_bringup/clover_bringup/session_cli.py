@@ -10,7 +10,7 @@ service; on the real robot the operator re-docks by hand and the robot's REDOCK 
 A jump the analysis flags (anything but `saturated`) or that fails is reported; the operator
 repeats it, keeps it (out of the statistics) or stops. With --yes the session asks nothing and
 repeats such a jump up to --max-repeats times, then keeps it. Every topic is recorded into
-DIR/recording-NNN.mcap (one part per run); Ctrl-C stops the reel, disarms, closes the recording
+DIR/recording-NNN/ (a rosbag2 bag directory per run); Ctrl-C stops the reel, disarms, closes the recording
 and writes the report of what was measured. The report (report.md, report.json, PNGs) is built
 from the recordings alone (session_report), so `clover session report DIR` gives the same one.
 """
@@ -129,7 +129,7 @@ def _report_only(directory: Path, params_file) -> int:
         state = None         # a recording from elsewhere: the report from the recordings alone
     from .session_data import recording_parts
     if not recording_parts(directory, state.parts if state else None)[0]:
-        raise InputError(f'{directory}: no recording-*.mcap here')
+        raise InputError(f'{directory}: no recording-NNN here')
     summary = _build(directory, state, params_file)
     print(_one_line(summary))
     print(f'report: {directory / "report.md"}')

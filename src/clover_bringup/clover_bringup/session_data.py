@@ -1,4 +1,4 @@
-"""A session's measurements, read back from its recordings alone (DIR/recording-NNN.mcap).
+"""A session's measurements, read back from its recordings alone (DIR/recording-NNN/, rosbag2 bag directories; old bare .mcap parts too).
 
 For each part: the IMU trace and the offline detector's reports (`clover analyze`'s
 analyze_file), and the live analysis node's reports as recorded on jump/report. A damaged part
@@ -39,13 +39,14 @@ class SessionData:
 
 
 def recording_parts(directory: str | Path, names: list[str] | None = None) -> tuple[list[Path], list[str]]:
-    """The part files in order: `names` (from session.json) if given, else every
-    recording-*.mcap; also the names given that are not there."""
+    """The parts in order: `names` (from session.json) if given, else every recording-NNN bag
+    directory (and old bare recording-NNN.mcap file); also the names given that are not there."""
     directory = Path(directory)
     if names:
         paths = [directory / n for n in names]
-        return [p for p in paths if p.is_file()], [p.name for p in paths if not p.is_file()]
-    return sorted(directory.glob('recording-*.mcap')), []
+        return [p for p in paths if p.exists()], [p.name for p in paths if not p.exists()]
+    return sorted(p for p in directory.glob('recording-*')
+                  if p.is_dir() or p.suffix == '.mcap'), []
 
 
 def live_reports(path: str | Path, on_damage=None) -> list[JumpReport]:

@@ -46,8 +46,8 @@ class SessionRecorder(Recorder):
         self.imu_accel: list[tuple] = []         # own detector run (the same as the report's)
         super().__init__(*args, **kw)
 
-    def _write(self, topic: str, data: bytes, stamped: bool) -> None:
-        super()._write(topic, data, stamped)
+    def _write(self, topic: str, data: bytes, info) -> None:
+        super()._write(topic, data, info)
         self.counts[topic] = self.counts.get(topic, 0) + 1
         if topic == self.imu_topic:
             from rclpy.serialization import deserialize_message

@@ -2,7 +2,7 @@
 
 DIR/session.json is rewritten atomically after every change, so an interrupted session (Ctrl-C,
 a crash, a power cut) leaves a readable state and `--resume DIR` continues it. The numbers
-themselves live in the recordings (DIR/recording-NNN.mcap); this file only says what was
+themselves live in the recordings (DIR/recording-NNN/, rosbag2 bag directories); this file only says what was
 planned and what the operator decided (a flagged jump repeated or kept). `judge` and `decide`
 are the rules for a jump's outcome, shared by the live session and the report.
 """
@@ -102,8 +102,9 @@ class SessionState:
         return self.slots_done() >= self.planned
 
     def next_part(self) -> str:
-        """The file name of the next recording part (one per run of the session)."""
-        name = f'recording-{len(self.parts) + 1:03d}.mcap'
+        """The name of the next recording part (one per run of the session): a rosbag2 bag
+        directory (earlier sessions' parts were bare recording-NNN.mcap files; both are read)."""
+        name = f'recording-{len(self.parts) + 1:03d}'
         self.parts.append(name)
         return name
 

@@ -41,7 +41,7 @@ def register(subparsers) -> None:
                    help='ROS parameters file for all nodes (default: config/sim.yaml or demonstrator.yaml)')
     p.add_argument('--firmware', metavar='ELF',
                    help='with --sim: run this AVR firmware in simavr as the robot (make -C firmware)')
-    p.add_argument('--record', metavar='DIR', help='record every topic to DIR/clover-<time>.mcap')
+    p.add_argument('--record', metavar='DIR', help='record every topic to DIR/clover-<time>/ (a rosbag2 bag directory)')
     p.add_argument('--run-dir', metavar='DIR', default=None,
                    help='where the sim pty link lives (default: a temporary directory)')
     p.add_argument('--namespace', default=names.NAMESPACE, metavar='NS',
@@ -92,7 +92,7 @@ def build_commands(args, run_dir: Path) -> list[ChildSpec]:
     if args.record:
         out = Path(args.record)
         out.mkdir(parents=True, exist_ok=True)
-        path = out / time.strftime('clover-%Y%m%d-%H%M%S.mcap')
+        path = out / time.strftime('clover-%Y%m%d-%H%M%S')
         topics = names.DRIVER_TOPICS + names.ANALYSIS_TOPICS + (names.SIM_TOPICS if args.sim else ())
         # the default stack's recorder is /clover_recorder (docs/interfaces.md); another stack's is /NS/...
         # (and records only its own topics, not those of a neighbouring stack in the same domain)

@@ -21,6 +21,7 @@ from typing import Iterator
 
 from .bag_errors import EXIT_PARTIAL, BagError, BagPartialError
 from .bag_health import BagHealth, Damage, TopicSpan, describe
+from .bag_metadata import recording_file
 from .bag_records import (_CANDIDATE, _CHANNEL, _CHUNK, _CHUNK_INDEX, _DATA_END, _FOOTER,
                           _HEADER, _MESSAGE, _MSG_INDEX, _SCHEMA, _STATISTICS, _SUMMARY_OFFSET,
                           _VALID_OPS, MAGIC, _Bad, _chunk_framing, _chunk_records, _parse_body,
@@ -34,7 +35,7 @@ class BagReader:
     """One pass over an MCAP file that survives damage; `health` is its account afterwards."""
 
     def __init__(self, path: str | os.PathLike) -> None:
-        self.path = Path(path)
+        self.path = recording_file(path)        # a bag directory: its MCAP file
         try:
             with open(self.path, 'rb') as f:
                 # one snapshot in memory: a file that a recorder truncates and rewrites at each

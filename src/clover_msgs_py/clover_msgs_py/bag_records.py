@@ -173,31 +173,10 @@ class _Rec:
     size: int = 0                # a chunk's inflated size
 
 
-# ---------------------------------------------------------------- zstd without `zstandard`
+# ---------------------------------------------------------------- zstd
 
 def zstd_ready() -> bool:
-    """Make the mcap package's zstd work via backports.zstd / compression.zstd if needed."""
-    import mcap.stream_reader as sr
-    import mcap.writer as mw
-    if mw.zstandard is not None and sr.zstandard is not None:
-        return True
-    try:
-        from compression import zstd as _z  # Python 3.14
-    except ImportError:
-        try:
-            from backports import zstd as _z
-        except ImportError:
-            return False
-
-    class _Shim:
-        @staticmethod
-        def compress(data: bytes) -> bytes:
-            return _z.compress(data)
-
-        @staticmethod
-        def decompress(data: bytes, size: int = -1) -> bytes:
-            return _z.decompress(data)
-
-    mw.zstandard = mw.zstandard or _Shim
-    sr.zstandard = sr.zstandard or _Shim
-    return True
+    """Whether mcap's writer can compress chunks with zstd (its `zstandard` dependency is
+    installed); writers fall back to lz4 otherwise. Nothing is patched."""
+    import mcap.writer
+    return mcap.writer.zstandard is not None

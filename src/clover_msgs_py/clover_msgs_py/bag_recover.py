@@ -12,6 +12,7 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .bag_metadata import recording_file
 from .bag_reader import BagError, BagHealth, BagReader
 
 
@@ -38,7 +39,7 @@ def recover(path: str | os.PathLike, out: str | os.PathLike, compression: str = 
         raise BagError(f'compression {compression!r} is not one of zstd, lz4, none')
     if compression == 'zstd' and not zstd_ready():
         compression = 'lz4'
-    src, dst = Path(path), Path(out)
+    src, dst = recording_file(path), Path(out)      # a bag directory: its MCAP file
     if dst.exists() and src.exists() and os.path.samefile(src, dst):
         raise BagError(f'{dst}: the output must not be the damaged file itself')
     tmp = dst.with_name(f'.{dst.name}.recovering')

@@ -18,14 +18,14 @@ _PRIMITIVES = frozenset((
     'bool', 'byte', 'char', 'float32', 'float64', 'int8', 'uint8', 'int16', 'uint16', 'int32',
     'uint32', 'int64', 'uint64', 'string', 'wstring'))
 
-# rosbag2's default offered QoS for a reliable, volatile, keep-last publisher (integers, the form
-# every rosbag2 release and rosbags parse).
+# rosbag2's offered QoS for a reliable, volatile, keep-last publisher, in the form Jazzy's rosbag2
+# writes it (metadata version 9: policies by name, infinite durations as RMW_DURATION_INFINITE).
+_INFINITE = '    sec: 9223372036\n    nsec: 854775807\n'
 DEFAULT_QOS_YAML = (
-    '- history: 1\n  depth: 10\n  reliability: 1\n  durability: 2\n'
-    '  deadline:\n    sec: 2147483647\n    nsec: 4294967295\n'
-    '  lifespan:\n    sec: 2147483647\n    nsec: 4294967295\n'
-    '  liveliness: 1\n'
-    '  liveliness_lease_duration:\n    sec: 2147483647\n    nsec: 4294967295\n'
+    '- history: keep_last\n  depth: 10\n  reliability: reliable\n  durability: volatile\n'
+    f'  deadline:\n{_INFINITE}  lifespan:\n{_INFINITE}'
+    '  liveliness: automatic\n'
+    f'  liveliness_lease_duration:\n{_INFINITE}'
     '  avoid_ros_namespace_conventions: false\n')
 
 

@@ -1,9 +1,12 @@
 """MCAP recordings in rosbag2's layout, written: a chunked, compressed writer and a checkpointed one.
 
-Files use profile `ros2`, schema encoding `ros2msg` (the full concatenated definition exactly as
+A path ending in `.mcap` is written as a bare MCAP file; any other path is a rosbag2 bag
+directory: DIR/DIR_0.mcap plus DIR/metadata.yaml (bag_metadata, version 9 as Jazzy's rosbag2
+writes it), rewritten at every checkpoint and at close. Files use profile `ros2`, schema encoding `ros2msg` (the full concatenated definition exactly as
 rosbag2 writes it), message encoding `cdr` (rclpy.serialization) and the channel metadata
 `offered_qos_profiles` / `topic_type_hash`, so rosbags and mcap-ros2-support read them. Chunks
-are closed every `chunk_size` bytes and flushed: a SIGKILL loses at most the open chunk.
+are closed every `chunk_size` bytes and flushed: a SIGKILL loses at most the open chunk. Only
+mcap's public Writer API is used.
 """
 from __future__ import annotations
 
@@ -13,6 +16,7 @@ from pathlib import Path
 from mcap.writer import CompressionType, Writer
 
 from .bag_errors import BagWriteError
+from .bag_metadata import BagMetadata, mcap_path_of
 from .bag_records import zstd_ready
 from .bag_schema import DEFAULT_QOS_YAML, _split_type, message_definition, type_hash
 from .errors import InputError
@@ -31,11 +35,19 @@ class BagWriter:
             compression = 'lz4'
         self.path = Path(path)
         self.compression = compression or 'none'
+        bare = self.path.suffix == '.mcap'
+        self.file_path = self.path if bare else mcap_path_of(self.path)
+        self._metadata = None if bare else BagMetadata(self.file_path.name)
         try:
-            self._file = open(self.path, 'wb')
+            if not bare:
+                _prepare_directory(self.path, self.file_path)
+            self._file = open(self.file_path, 'wb')
         except OSError as exc:
-            raise BagWriteError(f'cannot write {self.path}: {exc.strerror}') from None
-        self._writer = Writer(self._file, chunk_size=int(chunk_size), compression=kinds[compression])
+            raise BagWriteError(f'cannot write {self.file_path}: {exc.strerror}') from None
+        # no summary offsets: a checkpoint calls finish() again, and the writer would repeat the
+        # offsets of every earlier finish() (they are optional; readers find the groups anyway)
+        self._writer = Writer(self._file, chunk_size=int(chunk_size), compression=kinds[compression],
+                              use_summary_offsets=False)
         self._writer.start(profile='ros2', library='clover_msgs_py.bag')
         self._schemas: dict[str, int] = {}
         self._channels: dict[str, tuple[int, str]] = {}
@@ -61,6 +73,8 @@ class BagWriter:
         cid = self._writer.register_channel(topic=name, message_encoding='cdr',
                                             schema_id=self._schemas[full], metadata=metadata)
         self._channels[name] = (cid, full)
+        if self._metadata is not None:
+            self._metadata.add_topic(name, full, qos or '', digest)
         return cid
 
     def write(self, topic: str, msg, log_time_ns: int, publish_time_ns: int | None = None) -> None:
@@ -80,6 +94,17 @@ class BagWriter:
                                                   else log_time_ns),
                                  sequence=self._sequence)
         self._sequence += 1
+        if self._metadata is not None:
+            self._metadata.count(topic, log_time_ns)
+
+    def write_metadata(self) -> None:
+        """Write DIR/metadata.yaml for what the MCAP file holds now (bag directories only)."""
+        if self._metadata is None:
+            return
+        try:
+            self._metadata.write(self.path / 'metadata.yaml')
+        except OSError as exc:
+            raise BagWriteError(f'cannot write {self.path}/metadata.yaml: {exc.strerror}') from None
 
     def flush(self) -> None:
         """Push written bytes to the OS (complete chunks only; the open chunk stays in memory)."""
@@ -94,6 +119,7 @@ class BagWriter:
             self._writer.finish()
         finally:
             self._file.close()
+        self.write_metadata()
 
     def __enter__(self) -> BagWriter:
         return self
@@ -111,6 +137,8 @@ class CheckpointedBagWriter(BagWriter):
     here), so between checkpoints nothing touches the file: a SIGKILL leaves the file of the
     last checkpoint, readable by every MCAP reader. Only a kill inside a checkpoint (a few ms)
     leaves a file without footer, which clover_msgs_py.bag and mcap's stream reader still read.
+    In a bag directory metadata.yaml is replaced (atomically) after each checkpoint, so a killed
+    recording's metadata.yaml describes its last checkpoint and rosbag2 / rosbags open it.
     """
 
     def __init__(self, path, chunk_size: int, compression: str) -> None:
@@ -131,8 +159,6 @@ class CheckpointedBagWriter(BagWriter):
         if self._tail is not None:
             self._file.seek(self._tail)
             self._file.truncate()
-            # finish() appends to the writer's summary-offset list: start it again
-            self._writer._Writer__summary_offsets.clear()   # noqa: SLF001
             self._tail = None
 
     def checkpoint(self) -> None:
@@ -145,9 +171,23 @@ class CheckpointedBagWriter(BagWriter):
         self._writer.finish()                   # DataEnd, summary, footer, magic (stream open)
         self._file.flush()
         self._open_bytes = self._open_messages = 0
+        self.write_metadata()                   # after the file it describes is on disk
 
     def close(self) -> None:
         if self._closed:
             return
         self._drop_tail()
         super().close()
+
+
+def _prepare_directory(directory: Path, mcap_file: Path) -> None:
+    """Create the bag directory; an earlier recording there (metadata.yaml, *.mcap) is replaced,
+    anything else in it is an error (rosbag2 refuses an existing directory outright)."""
+    directory.mkdir(parents=True, exist_ok=True)
+    others = [p.name for p in directory.iterdir()
+              if p.name != 'metadata.yaml' and p.suffix != '.mcap' and not p.name.endswith('.tmp')]
+    if others:
+        raise BagWriteError(f'{directory} exists and holds {", ".join(sorted(others)[:3])}: '
+                            'not a recording to overwrite')
+    for old in directory.iterdir():
+        old.unlink()
