@@ -138,3 +138,71 @@ def test_bad_files_raise_bag_error(tmp_path, content):
         list_topics(p)
     with pytest.raises(BagError):
         list(read_messages(tmp_path / 'missing.mcap'))
+
+
+# ---------------------------------------------------------------- rosbag2 bag directories
+
+def test_directory_is_a_rosbag2_bag_that_rosbags_opens(tmp_path):
+    """DIR/metadata.yaml + DIR/DIR_0.mcap; rosbags' rosbag2 Reader (which reads metadata.yaml)
+    gets the counts, types, QoS and messages; our readers take the directory too."""
+    import yaml
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+    deserialize_cdr = get_typestore(Stores.ROS2_JAZZY).deserialize_cdr
+    d = tmp_path / 'bag'
+    msgs = _write(d, 'zstd')
+    assert sorted(p.name for p in d.iterdir()) == ['bag_0.mcap', 'metadata.yaml']
+    info = yaml.safe_load((d / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert (info['version'], info['storage_identifier'], info['ros_distro']) == (9, 'mcap', 'jazzy')
+    assert info['relative_file_paths'] == ['bag_0.mcap'] and info['files'][0]['path'] == 'bag_0.mcap'
+    times = [t for _, _, t in msgs]
+    assert info['starting_time']['nanoseconds_since_epoch'] == min(times)
+    assert info['duration']['nanoseconds'] == max(times) - min(times)
+    assert info['message_count'] == len(msgs) == info['files'][0]['message_count']
+    imu = next(t['topic_metadata'] for t in info['topics_with_message_count']
+               if t['topic_metadata']['name'] == '/clover/imu/data_raw')
+    assert imu['type_description_hash'].startswith('RIHS01_')
+    assert imu['offered_qos_profiles'][0]['reliability'] == 'reliable'
+    with Reader(d) as reader:
+        assert reader.message_count == len(msgs)
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        assert counts == {t: sum(1 for m in msgs if m[0] == t) for t in TOPICS}
+        assert {c.topic: c.msgtype for c in reader.connections} == TOPICS
+        con = next(c for c in reader.connections if c.topic == '/clover/imu/data_raw')
+        assert con.ext.offered_qos_profiles[0].reliability.name == 'RELIABLE'
+        assert con.ext.offered_qos_profiles[0].depth == 10
+        got = [(c.topic, t, deserialize_cdr(raw, c.msgtype)) for c, t, raw in reader.messages()]
+    assert [(g[0], g[1]) for g in got] == [(m[0], m[2]) for m in msgs]
+    assert got[0][2].linear_acceleration.z == msgs[0][1].linear_acceleration.z
+    assert [g[2] for g in read_messages(d)] == times
+    assert {t.name for t in list_topics(d)} == set(TOPICS)
+
+
+def test_killed_directory_writer_keeps_metadata_of_its_last_checkpoint(tmp_path):
+    """A SIGKILL between checkpoints: metadata.yaml describes the last checkpoint's file, so
+    rosbags opens the bag and reads every message of it; our reader reads the same."""
+    from rosbags.rosbag2 import Reader
+    d = tmp_path / 'killed'
+    code = ('import os, sys\nfrom std_msgs.msg import Float64\n'
+            'from rclpy.serialization import serialize_message\n'
+            'from clover_msgs_py.bag import CheckpointedBagWriter\n'
+            'w = CheckpointedBagWriter(sys.argv[1], chunk_size=2048, compression="zstd")\n'
+            'w.add_topic("/x", "std_msgs/msg/Float64")\n'
+            'for i in range(5000):\n'
+            '    w.write("/x", serialize_message(Float64(data=float(i))), i + 1, i + 1)\n'
+            'os.kill(os.getpid(), 9)\n')
+    subprocess.run([sys.executable, '-c', code, str(d)], timeout=60)
+    with Reader(d) as reader:
+        n = reader.message_count
+        assert n == sum(1 for _ in reader.messages())
+    assert 4000 < n < 5000
+    assert [m[4].data for m in read_messages(d)] == [float(i) for i in range(n)]
+
+
+def test_directory_without_metadata_is_read_from_its_mcap(tmp_path):
+    d = tmp_path / 'bare'
+    msgs = _write(d, 'lz4')
+    (d / 'metadata.yaml').unlink()
+    assert len(list(read_messages(d))) == len(msgs)
+    with pytest.raises(BagError):
+        list(read_messages(tmp_path / 'nothing-here'))
