@@ -7,6 +7,7 @@ carries its sequence number so loss and order can be checked.
 """
 from __future__ import annotations
 
+import json
 import signal
 import statistics
 import subprocess
@@ -94,6 +95,12 @@ def decode_ours(path: Path, strict: bool = True) -> list[tuple[str, int, object]
     return out
 
 
+def mcap_file(path: Path) -> Path:
+    """The MCAP file of a recording (a bag directory's DIR_0.mcap, or the file itself)."""
+    from clover_msgs_py.bag_metadata import recording_file
+    return recording_file(path)
+
+
 def decode_rosbags(path: Path) -> list[tuple[str, int, object]]:
     from rosbags.highlevel import AnyReader
     out = []
@@ -119,10 +126,10 @@ class _NoSeek:
 def decode_mcap_ros2(path: Path, seekable: bool = True) -> list[tuple[str, int, object]]:
     from mcap_ros2.reader import read_ros2_messages
     from clover_msgs_py import bag
-    bag.zstd_ready()                       # zstd without the zstandard package
+    assert bag.zstd_ready()                # mcap's own zstandard dependency
     from mcap.exceptions import EndOfFile
     out = []
-    with open(path, 'rb') as f:
+    with open(mcap_file(path), 'rb') as f:
         try:
             source = f if seekable else _NoSeek(f)
             for m in read_ros2_messages(source, log_time_order=seekable):
@@ -168,7 +175,7 @@ def start_publisher(env) -> NodeProcess:
 @pytest.fixture(scope='module')
 def recording(tmp_path_factory):
     """~3 s of the publisher recorded by `clover record` (started first), ended by SIGINT."""
-    path = tmp_path_factory.mktemp('rec') / 'run.mcap'
+    path = tmp_path_factory.mktemp('rec') / 'run'            # a rosbag2 bag directory
     env = ros_env(ros_domain())
     # --expect: the recorder says 'ready' once subscribed to and matched with the publisher's
     # topics (a message count > 0 no longer means that: its own latched readiness is recorded)
@@ -203,18 +210,15 @@ def test_record_decodes_in_three_readers(recording):
     by_topic = {t: [m for tt, _, m in ours if tt == t] for t in TOPICS}
     imu = [seq(IMU, m) for m in by_topic[IMU]]
     assert len(imu) > 150 * 2, len(imu)                     # ~2.5 s of 150 Hz
-    assert path.read_bytes()[-8:] == b'\x89MCAP0\r\n'
+    assert sorted(p.name for p in path.iterdir()) == ['metadata.yaml', 'run_0.mcap']
+    assert mcap_file(path).read_bytes()[-8:] == b'\x89MCAP0\r\n'
     assert imu == list(range(imu[0], imu[0] + len(imu))), 'IMU messages lost or reordered'
     assert by_topic[EVENTS] and by_topic[REPORT]
     log_times = [t for _, t, _ in ours]
     assert log_times == sorted(log_times)
-    # publish time = header stamp for stamped messages
-    from clover_msgs_py.bag import read_messages
-    latency = []
-    for topic, _type, log_time, pub_time, msg in read_messages(path, topics=[IMU]):
-        stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
-        assert pub_time == stamp
-        latency.append(log_time - stamp)
+    # publish time: not the header stamp but the time the message reached the recorder
+    # (`clover record` spins the EventsExecutor, which gives no MessageInfo: the receive time)
+    latency = publish_delays(path)
     assert 0 <= min(latency) and statistics.median(latency) < 5e6 and max(latency) < 300e6
     for decode in (decode_rosbags, decode_mcap_ros2):
         other = decode(path)
@@ -230,8 +234,46 @@ def test_record_decodes_in_three_readers(recording):
     assert qos[IMU][0].reliability.name == 'RELIABLE'
 
 
+def publish_delays(path: Path) -> list[int]:
+    """publish time - header stamp (ns) of the recorded IMU messages; asserts
+    header stamp <= publish time <= log time for each."""
+    from clover_msgs_py.bag import read_messages
+    out = []
+    for _topic, _type, log_time, pub_time, msg in read_messages(path, topics=[IMU]):
+        stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+        assert stamp <= pub_time <= log_time, (stamp, pub_time, log_time)
+        out.append(pub_time - stamp)
+    return out
+
+
+def test_record_is_a_rosbag2_bag(recording):
+    """rosbags' rosbag2 Reader (metadata.yaml first) opens the directory `clover record` wrote:
+    topics, counts, types and offered QoS as recorded, and every message deserializes."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+    path, _ = recording
+    ours = decode_ours(path)
+    store = get_typestore(Stores.ROS2_JAZZY)
+    with Reader(path) as reader:
+        assert reader.message_count == len(ours)
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        types = {c.topic: c.msgtype for c in reader.connections}
+        qos = {c.topic: c.ext.offered_qos_profiles for c in reader.connections}
+        got = [(c.topic, t, store.deserialize_cdr(raw, c.msgtype))
+               for c, t, raw in reader.messages()]
+    for topic in TOPICS:
+        assert counts[topic] == sum(1 for t, _, _ in ours if t == topic), topic
+    assert types[IMU] == 'sensor_msgs/msg/Imu' and types[EVENTS] == 'sensor_msgs/msg/TimeReference'
+    assert types[REPORT] == 'diagnostic_msgs/msg/DiagnosticStatus'
+    # (history is 'unknown' in the offers DDS discovery reports, as in Jazzy's own bags)
+    assert qos[IMU][0].reliability.name == 'RELIABLE' and qos[IMU][0].durability.name == 'VOLATILE'
+    assert qos[EVENTS][0].durability.name == 'TRANSIENT_LOCAL'
+    assert [(t, ts) for t, ts, _ in got] == [(t, ts) for t, ts, _ in ours]
+    assert all(same_content(t, m1, m2) for (t, _, m1), (_, _, m2) in zip(ours, got))
+
+
 def test_sigkill_loses_at_most_one_chunk_interval(tmp_path):
-    path = tmp_path / 'killed.mcap'
+    path = tmp_path / 'killed'
     env = ros_env(ros_domain())
     interval = 0.5
     pub = start_publisher(env)
@@ -254,7 +296,16 @@ def test_sigkill_loses_at_most_one_chunk_interval(tmp_path):
     assert loss < interval + 0.15, loss
     imu = [seq(IMU, m) for t, _, m in ours if t == IMU]
     assert imu == list(range(imu[0], imu[0] + len(imu)))
-    if path.read_bytes()[-8:] == b'\x89MCAP0\r\n':
+    from rosbags.rosbag2 import Reader
+    with Reader(path) as reader:            # metadata.yaml of the last checkpoint
+        assert reader.message_count == sum(1 for _ in reader.messages()) <= len(ours)
+        assert reader.message_count >= len(ours) - 300 * interval * 1.2
+    # a killed recording is analyzable (exit 3 only if killed inside a checkpoint)
+    ana = subprocess.run(clover('analyze', str(path), '--json'), env=env, capture_output=True,
+                         text=True, timeout=60)
+    assert ana.returncode in (0, 3), ana.stderr
+    assert isinstance(json.loads(ana.stdout), (dict, list))
+    if mcap_file(path).read_bytes()[-8:] == b'\x89MCAP0\r\n':
         assert len(decode_ours(path)) == len(ours)          # complete: no error at the end
         assert len(decode_rosbags(path)) == len(ours)
         assert len(decode_mcap_ros2(path)) == len(ours)
@@ -266,7 +317,7 @@ def test_sigkill_loses_at_most_one_chunk_interval(tmp_path):
 
     from mcap.records import DataEnd
     from mcap.stream_reader import StreamReader
-    data = path.read_bytes()
+    data = mcap_file(path).read_bytes()
     buf = io.BytesIO(data)
     for record in StreamReader(buf, skip_magic=False, emit_chunks=True).records:
         if isinstance(record, DataEnd):
@@ -401,14 +452,15 @@ def test_recorder_in_process_library(tmp_path):
     from clover_bringup.recorder import start_recorder
     domain = ros_domain()
     env = ros_env(domain)
-    path = tmp_path / 'lib.mcap'
+    path = tmp_path / 'lib'
     pub = start_publisher(env)
     context = rclpy.Context()
     rclpy.init(context=context, domain_id=domain)
     node = rclpy.create_node('rr_recorder', context=context)
     statuses = []
     try:
-        rec = start_recorder(node, path, ['clover/robot/events'], chunk_interval=0.2,
+        rec = start_recorder(node, path, ['clover/robot/events', 'clover/imu/data_raw'],
+                             chunk_interval=0.2,
                              on_status=statuses.append, status_interval=0.5)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
@@ -420,9 +472,15 @@ def test_recorder_in_process_library(tmp_path):
         node.destroy_node()
         context.try_shutdown()
         pub.stop()
-    assert rec.topics == [EVENTS]
+    assert rec.topics == [IMU, EVENTS]
     msgs = decode_ours(path)
-    assert msgs and {t for t, _, _ in msgs} == {EVENTS}
+    assert msgs and {t for t, _, _ in msgs} == {EVENTS, IMU}
+    # a Python executor delivers MessageInfo: publish time = the publisher's source timestamp,
+    # after the header stamp and before the receive time
+    delays = publish_delays(path)
+    print(f'source timestamp - header stamp: median {statistics.median(delays) / 1e3:.0f} us, '
+          f'max {max(delays) / 1e3:.0f} us')
+    assert statistics.median(delays) < 5e6
     assert final.messages == len(msgs) and final.bytes > 0
     assert statuses and statuses[-1].messages <= final.messages
 
