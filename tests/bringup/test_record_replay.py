@@ -402,13 +402,16 @@ def test_replay_topic_filter(recording):
 def test_replay_errors_exit_2_and_publish_nothing(recording, tmp_path):
     path, _ = recording
     truncated = tmp_path / 'truncated.mcap'
-    data = path.read_bytes()
+    data = mcap_file(path).read_bytes()
     truncated.write_bytes(data[:200])        # inside the first chunk: nothing readable
     # (a file with a readable part replays it, exit 3: tests/bringup/test_bag_damage.py)
     text = tmp_path / 'notes.mcap'
     text.write_text('not a recording\n')
+    empty = tmp_path / 'empty_bag'
+    empty.mkdir()
     cases = {
         'missing': [str(tmp_path / 'nope.mcap')],
+        'empty directory': [str(empty)],
         'truncated': [str(truncated)],
         'not mcap': [str(text)],
         'unknown topic': [str(path), '--topics', '/clover/no/such/topic'],
@@ -441,6 +444,7 @@ def test_replay_errors_exit_2_and_publish_nothing(recording, tmp_path):
         assert 'Traceback' not in err
     assert 'nothing readable' in results['truncated'][1] and 'truncated' in results['truncated'][1]
     assert 'not an MCAP' in results['not mcap'][1]
+    assert 'no metadata.yaml and no .mcap' in results['empty directory'][1]
     assert '/clover/no/such/topic' in results['unknown topic'][1]
     assert got == [], 'a failing replay published messages'
 
