@@ -32,9 +32,14 @@ def jump(tmp_path_factory):
         r = clover(domain, 'jump', '--json')
         assert r.returncode == 0, r.stderr + stack.output()[-2000:]
     assert stack.proc.returncode == 0, stack.output()[-2000:]      # footer written on stop
-    (path,) = rec_dir.glob('clover-*.mcap')
-    a = clover(domain, 'analyze', str(path), '--json')
+    (bag,) = rec_dir.glob('clover-*')               # a rosbag2 bag directory
+    path = bag / f'{bag.name}_0.mcap'               # the damage is done to (copies of) its file
+    assert {p.name for p in bag.iterdir()} == {'metadata.yaml', path.name}
+    a = clover(domain, 'analyze', str(bag), '--json')
     assert a.returncode == 0, a.stderr
+    assert clover(domain, 'analyze', str(path), '--json').stdout == a.stdout   # the file itself
+    info = clover(domain, 'bag', 'info', str(bag))
+    assert info.returncode == 0 and path.name in info.stdout, info.stdout + info.stderr
     return path, layout(path), json.loads(a.stdout)
 
 
