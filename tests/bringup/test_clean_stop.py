@@ -19,9 +19,15 @@ def assert_clean(output: str) -> None:
         assert bad not in output, f'{bad!r} in:\n{output[-3000:]}'
 
 
-def assert_finalised(path) -> None:
-    data = path.read_bytes()
-    assert data.startswith(MCAP_MAGIC) and data.endswith(MCAP_MAGIC), path
+def assert_finalised(bag) -> None:
+    """A bag directory whose MCAP file has its footer and whose metadata.yaml counts it all."""
+    import yaml
+
+    from clover_msgs_py.bag import list_topics
+    data = (bag / f'{bag.name}_0.mcap').read_bytes()
+    assert data.startswith(MCAP_MAGIC) and data.endswith(MCAP_MAGIC), bag
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['message_count'] == sum(t.message_count for t in list_topics(bag)), bag
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
@@ -39,7 +45,7 @@ def test_clover_up_stops_cleanly(tmp_path, sig):
     assert_clean(out)
     for name in ('driver', 'analysis', 'sim', 'record'):
         assert f'[up] {name} stopped (status 0)' in out, out[-3000:]
-    (rec,) = tmp_path.glob('clover-*.mcap')
+    (rec,) = tmp_path.glob('clover-*')
     assert_finalised(rec)
 
 
@@ -85,7 +91,7 @@ def test_demo_interrupted_mid_jump_stops_cleanly(tmp_path):
     assert demo.returncode == 0, out + up_log[-3000:]
     assert 'demo: interrupted: the stack is stopped' in out, out
     assert_clean(out + up_log)
-    (rec,) = tmp_path.glob('clover-*.mcap')
+    (rec,) = tmp_path.glob('clover-*')
     assert_finalised(rec)
     assert '[up] record stopped (status 0)' in up_log
 

@@ -53,7 +53,7 @@ def test_three_jump_session_report_equals_live_and_offline(sim, tmp_path):
         wait_until(lambda: len(live) >= len(with_live), 5, 'the live reports the session recorded')
         live_reports = [jump_report_from_status(m) for m in live]
     for name in ('report.md', 'report.json', 'per_jump.png', 'model_curves.png', 'imu_traces.png',
-                 'session.json', 'recording-001.mcap'):
+                 'session.json', 'recording-001/recording-001_0.mcap', 'recording-001/metadata.yaml'):
         assert (out / name).stat().st_size > 500, name
     assert doc['status'] == 'done' and doc['planned'] == 3 and doc['n_ok'] == 3 and len(doc['jumps']) == 3
     assert 'jump 2 of 3: winding' in r.stderr and 'jump 3 of 3: flight' in r.stderr    # progress as it goes
@@ -73,7 +73,7 @@ def test_three_jump_session_report_equals_live_and_offline(sim, tmp_path):
     if missing:
         assert f"No live report for jump(s) {', '.join(missing)}" in (out / 'report.md').read_text()
     # ... and = `clover analyze` of the recording
-    a = clover(domain, 'analyze', str(out / 'recording-001.mcap'), '--json')
+    a = clover(domain, 'analyze', str(out / 'recording-001'), '--json')
     assert a.returncode == 0, a.stderr
     offline = json.loads(a.stdout)['jumps']
     assert len(offline) == 3
@@ -89,7 +89,7 @@ def test_three_jump_session_report_equals_live_and_offline(sim, tmp_path):
     # the report again from the recording alone (a copy without session.json)
     copy = tmp_path / 'elsewhere'
     copy.mkdir()
-    shutil.copy(out / 'recording-001.mcap', copy)
+    shutil.copytree(out / 'recording-001', copy / 'recording-001')
     rb = clover(domain, 'session', 'report', str(copy))
     assert rb.returncode == 0, rb.stderr
     again = json.loads((copy / 'report.json').read_text())
@@ -123,8 +123,8 @@ def test_ctrl_c_stops_the_reel_keeps_the_measured_and_resume_continues(sim, tmp_
     assert 'jump 2 of 2: flight' in r.stderr and 'jump 1 of 2' not in r.stderr
     doc = json.loads((out / 'report.json').read_text())
     assert doc['status'] == 'done' and doc['n_ok'] == 2
-    assert [p['name'] for p in doc['parts']] == ['recording-001.mcap', 'recording-002.mcap']
-    assert [j['part'] for j in doc['jumps']] == ['recording-001.mcap', 'recording-002.mcap']
+    assert [p['name'] for p in doc['parts']] == ['recording-001', 'recording-002']
+    assert [j['part'] for j in doc['jumps']] == ['recording-001', 'recording-002']
     assert doc['jumps'][0] == kept['jumps'][0]                   # the first part's jump unchanged
     r = clover(domain, 'session', '--resume', str(out), '--yes')
     assert r.returncode == 2 and 'all 2 jumps are done' in r.stderr

@@ -113,22 +113,22 @@ def test_decide_repeats_up_to_the_limit_with_yes_then_keeps():
 
 def test_state_round_trip_and_resume_bookkeeping(tmp_path):
     s = SessionState(planned=3, options={'yes': True}, started='2026-01-01T00:00:00Z')
-    assert s.next_part() == 'recording-001.mcap'
-    s.attempts += [Attempt(1, 'recording-001.mcap', 'ok', 'next', t_takeoff=10.0, flight_time=0.59),
-                   Attempt(2, 'recording-001.mcap', 'flagged', 'repeat', 'missing_samples', t_takeoff=15.0),
-                   Attempt(2, 'recording-001.mcap', 'interrupted', '', 'interrupted by the operator')]
+    assert s.next_part() == 'recording-001'
+    s.attempts += [Attempt(1, 'recording-001', 'ok', 'next', t_takeoff=10.0, flight_time=0.59),
+                   Attempt(2, 'recording-001', 'flagged', 'repeat', 'missing_samples', t_takeoff=15.0),
+                   Attempt(2, 'recording-001', 'interrupted', '', 'interrupted by the operator')]
     s.status = 'interrupted'
     s.save(tmp_path)
     assert not list(tmp_path.glob('*.tmp'))
     doc = json.loads((tmp_path / 'session.json').read_text())          # plain JSON: NaN written as null
     assert doc['attempts'][2]['t_takeoff'] is None
     r = SessionState.load(tmp_path)
-    assert r.planned == 3 and r.status == 'interrupted' and r.parts == ['recording-001.mcap']
+    assert r.planned == 3 and r.status == 'interrupted' and r.parts == ['recording-001']
     assert math.isnan(r.attempts[2].t_takeoff) and r.attempts[0].t_takeoff == 10.0
     assert r.slots_done() == 1 and r.current_slot() == 2 and r.repeats_of(2) == 1 and not r.finished()
-    assert r.next_part() == 'recording-002.mcap'                        # a resumed run: a new part
-    r.attempts.append(Attempt(2, 'recording-002.mcap', 'flagged', 'keep'))
-    r.attempts.append(Attempt(3, 'recording-002.mcap', 'ok', 'next'))
+    assert r.next_part() == 'recording-002'                        # a resumed run: a new part
+    r.attempts.append(Attempt(2, 'recording-002', 'flagged', 'keep'))
+    r.attempts.append(Attempt(3, 'recording-002', 'ok', 'next'))
     assert r.finished()
 
 
@@ -157,8 +157,8 @@ def test_report_from_recordings_alone(tmp_path):
     import clover_model as model
     good = arrays(session(2, seed=21))
     bad = arrays(session(1, seed=22), drop=0.08, seed=5)
-    write_mcap(tmp_path / 'recording-001.mcap', good[0], good[1])
-    write_mcap(tmp_path / 'recording-002.mcap', bad[0], bad[1])
+    write_mcap(tmp_path / 'recording-001', good[0], good[1])          # a rosbag2 bag directory
+    write_mcap(tmp_path / 'recording-002.mcap', bad[0], bad[1])     # an old session's bare file
     expected = analyze_arrays(good[0], good[1]) + analyze_arrays(bad[0], bad[1])
     assert len(expected) == 3 and judge(expected[2]) == 'flagged', [r.flags for r in expected]
     r = _clover('session', 'report', tmp_path)
@@ -167,6 +167,7 @@ def test_report_from_recordings_alone(tmp_path):
     for name in ('report.md', 'per_jump.png', 'model_curves.png', 'imu_traces.png'):
         assert (tmp_path / name).stat().st_size > 1000, name
     assert [j['outcome'] for j in doc['jumps']] == ['ok', 'ok', 'flagged']
+    assert [p['name'] for p in doc['parts']] == ['recording-001', 'recording-002.mcap']
     assert 'missing_samples' in doc['jumps'][2]['problems']
     for j, e in zip(doc['jumps'], expected):
         for key in ('t_release', 't_takeoff', 't_landing', 'flight_time', 'v0', 'efficiency'):

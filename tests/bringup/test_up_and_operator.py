@@ -48,7 +48,7 @@ def test_jump_matches_truth_and_the_recording(tmp_path):
     assert code == 0, stack.output()[-2000:]
     out = stack.output()
     assert out.index('driver stopped') < out.index('record stopped')    # safe order: driver first
-    recordings = list(rec_dir.glob('clover-*.mcap'))
+    recordings = list(rec_dir.glob('clover-*'))          # bag directories
     assert len(recordings) == 1
     a = clover(domain, 'analyze', str(recordings[0]), '--json')
     assert a.returncode == 0, a.stderr
