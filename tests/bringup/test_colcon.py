@@ -90,4 +90,4 @@ def test_up_and_jump_from_the_sourced_workspace(workspace, tmp_path):
         report = json.loads(r.stdout)
         assert 0.5 < report['flight_time'] < 0.7 and 0 < report['efficiency'] < 1, report
     assert stack.proc.returncode == 0, stack.output()[-3000:]
-    assert list(tmp_path.glob('clover-*.mcap')), 'no recording from the workspace recorder'
+    assert list(tmp_path.glob('clover-*/metadata.yaml')), 'no recording from the workspace recorder'

@@ -13,7 +13,7 @@ from clover_msgs_py.contract import qos
 from clover_msgs_py.protocol import Event, EventKind, Fault, ReelState, RobotState, Status
 from clover_sim.testing import ProtocolClient, SimProcess
 
-from ..bringup.test_record_replay import decode_mcap_ros2, decode_ours, decode_rosbags
+from ..bringup.test_record_replay import decode_mcap_ros2, decode_ours, decode_rosbags, mcap_file
 from ..ros_harness import (CLI, NodeProcess, RosClient, clover, diag_values, ros_domain, ros_env,
                            start_driver, wait_until)
 from .helpers import child_pids, cmdline
@@ -113,12 +113,12 @@ def test_recorder_sigkill_after_a_real_jump(tmp_path):
         code = stack.proc.wait(30)
     assert code == 1, stack.output()[-2000:]
     assert 'record exited with status -9: stopping the stack' in stack.output()
-    files = list(rec_dir.glob('clover-*.mcap'))
+    files = list(rec_dir.glob('clover-*'))           # a rosbag2 bag directory
     assert len(files) == 1
     path = files[0]
     ours = decode_ours(path, strict=False)
     loss = (killed_ns - max(t for _, t, _ in ours)) / 1e9
-    complete = path.read_bytes()[-8:] == b'\x89MCAP0\r\n'
+    complete = mcap_file(path).read_bytes()[-8:] == b'\x89MCAP0\r\n'
     print(f'recorder SIGKILL in clover up: {len(ours)} messages kept, last one {loss * 1e3:.0f} ms '
           f'before the kill; footer {"present" if complete else "missing (killed inside a checkpoint)"}')
     assert loss < 1.0 + 0.15, loss
