@@ -26,14 +26,14 @@ ROS_DISTRO = 'jazzy'
 def mcap_path_of(directory: str | os.PathLike) -> Path:
     """DIR/DIR_0.mcap: the first (only) storage file of a bag directory, named as rosbag2 does."""
     directory = Path(directory)
-    return directory / f'{directory.name}_0.mcap'
+    return directory / f'{directory.resolve().name}_0.mcap'
 
 
 @dataclass
 class _Topic:
     name: str
     type_name: str
-    qos_yaml: str
+    offered_qos_profiles: list      # parsed once from the channel's YAML
     type_hash: str
     message_count: int = 0
 
@@ -48,7 +48,15 @@ class BagMetadata:
     end_ns: int | None = None
 
     def add_topic(self, name: str, type_name: str, qos_yaml: str, type_hash: str) -> None:
-        self.topics.setdefault(name, _Topic(name, type_name, qos_yaml, type_hash))
+        """A topic, with its offered QoS as the channel metadata's YAML string."""
+        import yaml
+        if name not in self.topics:
+            try:
+                profiles = yaml.safe_load(qos_yaml) if qos_yaml else []
+            except yaml.YAMLError:
+                profiles = []
+            self.topics[name] = _Topic(name, type_name,
+                                       profiles if isinstance(profiles, list) else [], type_hash)
 
     def count(self, topic: str, log_time_ns: int) -> None:
         """One more message on `topic` received at `log_time_ns`."""
@@ -59,15 +67,13 @@ class BagMetadata:
 
     def as_dict(self) -> dict:
         """The `rosbag2_bagfile_information` mapping (keys in rosbag2's order)."""
-        import yaml
         start = self.start_ns or 0
         duration = (self.end_ns - self.start_ns) if self.start_ns is not None else 0
         topics = []
         for t in self.topics.values():
-            profiles = yaml.safe_load(t.qos_yaml) if t.qos_yaml else []
             topics.append({'topic_metadata': {
                 'name': t.name, 'type': t.type_name, 'serialization_format': 'cdr',
-                'offered_qos_profiles': profiles or [],
+                'offered_qos_profiles': t.offered_qos_profiles,
                 'type_description_hash': t.type_hash}, 'message_count': t.message_count})
         return {
             'version': METADATA_VERSION,
@@ -90,8 +96,10 @@ class BagMetadata:
     def write(self, path: Path) -> None:
         """Replace `path` atomically (a reader never sees half a file; a kill keeps the old one)."""
         import yaml
-        text = yaml.safe_dump({'rosbag2_bagfile_information': self.as_dict()},
-                              sort_keys=False, default_flow_style=False)
+        # libyaml's dumper when PyYAML has it: ~10x faster (this runs at every checkpoint)
+        dumper = getattr(yaml, 'CSafeDumper', yaml.SafeDumper)
+        text = yaml.dump({'rosbag2_bagfile_information': self.as_dict()}, Dumper=dumper,
+                         sort_keys=False, default_flow_style=False)
         tmp = path.with_name(path.name + '.tmp')
         with open(tmp, 'w') as f:
             f.write(text)
