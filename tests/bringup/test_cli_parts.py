@@ -59,3 +59,28 @@ def test_the_default_stack_keeps_its_names(tmp_path):
 def test_ros_args_cannot_end_the_passthrough(tmp_path):
     with pytest.raises(InputError, match='passthrough'):
         build_commands(_args(ros_args=['--', 'x']), tmp_path)
+
+
+def test_recorder_qos_yaml_is_rosbag2_version_9_and_rosbags_parses_it():
+    """Offered QoS as Jazzy's rosbag2 writes it: policies by name, infinite = RMW_DURATION_INFINITE."""
+    import yaml
+    from rclpy.duration import Duration
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rosbags.rosbag2.metadata import parse_qos
+
+    from clover_bringup.recorder import qos_yaml, source_time_ns
+    offers = [QoSProfile(depth=5, reliability=ReliabilityPolicy.BEST_EFFORT,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                         deadline=Duration(nanoseconds=2 ** 63 - 1)),
+              QoSProfile(depth=10, lifespan=Duration(seconds=2, nanoseconds=5))]
+    doc = yaml.safe_load(qos_yaml(offers))
+    assert [(d['history'], d['depth'], d['reliability'], d['durability']) for d in doc] == [
+        ('keep_last', 5, 'best_effort', 'transient_local'), ('keep_last', 10, 'reliable', 'volatile')]
+    assert doc[0]['deadline'] == {'sec': 9223372036, 'nsec': 854775807}
+    assert doc[1]['lifespan'] == {'sec': 2, 'nsec': 5}
+    parsed = parse_qos(qos_yaml(offers))
+    assert [q.reliability.name for q in parsed] == ['BEST_EFFORT', 'RELIABLE']
+    assert parsed[0].durability.name == 'TRANSIENT_LOCAL' and parsed[1].depth == 10
+    # publish time: MessageInfo's source timestamp, else (none, or 0) the receive time
+    assert source_time_ns({'source_timestamp': 123, 'received_timestamp': 456}, 789) == 123
+    assert source_time_ns({'source_timestamp': 0}, 789) == 789 and source_time_ns(None, 789) == 789
