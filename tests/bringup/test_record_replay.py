@@ -219,6 +219,8 @@ def test_record_decodes_in_three_readers(recording):
     # publish time: not the header stamp but the time the message reached the recorder
     # (`clover record` spins the EventsExecutor, which gives no MessageInfo: the receive time)
     latency = publish_delays(path)
+    print(f'clover record: publish time - header stamp: median {statistics.median(latency) / 1e3:.0f} us, '
+          f'max {max(latency) / 1e3:.0f} us')
     assert 0 <= min(latency) and statistics.median(latency) < 5e6 and max(latency) < 300e6
     for decode in (decode_rosbags, decode_mcap_ros2):
         other = decode(path)
