@@ -188,15 +188,29 @@ class _Progress:
         self.last = ''
 
 
-def _sigterm_as_interrupt(signum, frame):
-    raise KeyboardInterrupt
+class _Interrupt:
+    """SIGINT/SIGTERM handler: the first one becomes a KeyboardInterrupt and, before it is
+    raised, every later one is ignored (here, not in the `except`: a second Ctrl-C right behind
+    the first landed in between and cut the safe stop short, 1 run in 3 of test_session)."""
+
+    def __init__(self) -> None:
+        self.hit = False
+
+    def __call__(self, signum, frame) -> None:
+        if self.hit:      # already tripped again before SIG_IGN took effect
+            return
+        self.hit = True
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        raise KeyboardInterrupt
 
 
 def _live(args, directory: Path, state: SessionState) -> int:
     from .ros_client import NotReady, OperatorClient
     from .session_robot import SessionRobot
     progress = _Progress()
-    previous = signal.signal(signal.SIGTERM, _sigterm_as_interrupt)
+    interrupt = _Interrupt()
+    previous = (signal.signal(signal.SIGINT, interrupt), signal.signal(signal.SIGTERM, interrupt))
     try:
         with OperatorClient(args.namespace, name='clover_session') as client:
             progress.show('session', 'waiting for the stack to be ready')
@@ -216,8 +230,9 @@ def _live(args, directory: Path, state: SessionState) -> int:
                 robot.close_recording()
                 progress.say(f'session: recorded {part}')
     finally:
-        if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:   # not while an interrupt finishes
-            signal.signal(signal.SIGTERM, previous)
+        if not interrupt.hit:     # after an interrupt: ignored until the report is written (main)
+            signal.signal(signal.SIGINT, previous[0])
+            signal.signal(signal.SIGTERM, previous[1])
 
 
 def _jumps(args, directory, state: SessionState, robot, part: str, progress: _Progress) -> int:
@@ -284,7 +299,8 @@ def _jumps(args, directory, state: SessionState, robot, part: str, progress: _Pr
         state.status = 'done'
         return 0
     except KeyboardInterrupt:
-        # a second Ctrl-C (or SIGTERM) must not cut the safe stop or the report short
+        # a second Ctrl-C (or SIGTERM) must not cut the safe stop or the report short: _Interrupt
+        # ignores them from the first on
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
         progress.say('session: interrupted: stopping the reel and disarming (further Ctrl-C ignored '
