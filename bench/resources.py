@@ -143,7 +143,7 @@ def measure() -> dict:
 
 def count_imu(rec_dir: Path) -> tuple[int, float]:
     from clover_msgs_py.bag import iter_raw
-    files = sorted(rec_dir.glob('*.mcap'))
+    files = sorted(rec_dir.glob('*/*.mcap')) or sorted(rec_dir.glob('*.mcap'))   # a bag directory inside
     if not files:
         return 0, 0.0
     times = [m.log_time for _, ch, m in iter_raw(files[0]) if ch.topic.endswith('imu/data_raw')]
