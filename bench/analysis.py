@@ -44,7 +44,7 @@ def measure() -> dict:
     for st1, a1 in zip(s.stamps_ns.tolist(), s.accel.tolist()):
         det.feed(st1, a1)
     cpu = time.process_time() - t0
-    r.update(stream_rate_hz=s.rate_hz, stream_us=cpu / len(s.stamps_ns) * 1e6,
+    r.update(stream_rate_hz=s.imu_rate, stream_us=cpu / len(s.stamps_ns) * 1e6,
              stream_core_pct=100 * cpu / s.duration, stream_equal=det.reports == analyze_arrays(
                  s.stamps_ns, s.accel, None, fig))
     return r

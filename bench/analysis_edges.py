@@ -15,7 +15,7 @@ from clover_sim.domain import DOMAIN, generate
 from clover_sim.mechanics import RANGES, MechConfig
 
 NOMINAL = {**{k: getattr(MechConfig(), k) for k in RANGES},
-           'rate_hz': 150.0, 'tilt_deg': 5.0, 'noise': 0.05, 'gap_rate': 0.0, 'gap_len': (2, 8),
+           'imu_rate': 150.0, 'tilt_deg': 5.0, 'accel_noise': 0.05, 'gap_rate': 0.0, 'gap_len': (2, 8),
            'mu_scale': 1.0, 'vib_g': 0.06, 'vib_hz': 47.0}
 SKIP = {'ring_azimuth'}           # a direction, no edge
 
@@ -25,9 +25,9 @@ def edges():
     for name, (lo, hi, _) in list(RANGES.items()) + list(DOMAIN.items()):
         if name in SKIP:
             continue
-        if name == 'rate_hz':
-            yield 'rate_hz = 100', {name: 100.0}
-            yield 'rate_hz = 200', {name: 200.0}
+        if name == 'imu_rate':
+            yield 'imu_rate = 100', {name: 100.0}
+            yield 'imu_rate = 200', {name: 200.0}
         elif name == 'gap_len':
             yield 'gaps 0.2/s of 8 samples', {'gap_rate': 0.2, 'gap_len': (8, 8)}
         elif name == 'gap_rate':

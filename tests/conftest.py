@@ -21,6 +21,7 @@ TESTS = Path(__file__).resolve().parent
 FAST = frozenset((
     'test_architecture.py', 'test_pure_cores.py',
     'msgs/test_protocol.py', 'msgs/test_contract.py', 'msgs/test_readiness.py', 'msgs/test_bag.py',
+    'msgs/test_settings.py',
     'model/test_model.py', 'model/test_params.py',
     'sim/test_firmware.py', 'sim/test_faults.py',
     'driver/test_session.py', 'driver/test_clock.py', 'driver/test_version.py',
@@ -29,7 +30,7 @@ FAST = frozenset((
 PROCESS_DIRS = ('bringup/', 'faults/', 'conformance/', 'firmware/')
 PROCESS = frozenset((
     'test_ros_smoke.py', 'sim/test_pty.py', 'sim/test_node.py', 'driver/test_driver_node.py',
-    'analysis/test_node.py', 'analysis/test_cli.py', 'model/test_cli.py',
+    'analysis/test_node.py', 'analysis/test_cli.py', 'model/test_cli.py', 'msgs/test_parameters.py',
 ))
 
 

@@ -41,7 +41,7 @@ ROS = ('rclpy', 'rosidl_runtime_py', 'rcl_interfaces', 'builtin_interfaces', 'st
 ROS_EDGE = (
     'clover_bringup.*',                                      # the operator CLI and bringup
     'clover_sim.node', 'clover_driver.node', 'clover_analysis.node',   # the three node shells
-    'clover_driver.parameters',                              # the driver node's ROS descriptors
+    'clover_msgs_py.contract.parameters',                    # settings -> ROS parameter descriptors
     'clover_msgs_py.contract.convert', 'clover_msgs_py.contract.qos',  # ROS interface contract
     'clover_msgs_py.contract.readiness', 'clover_msgs_py.contract.executor',
     'clover_msgs_py.bag', 'clover_msgs_py.bag_schema', 'clover_msgs_py.bag_writer',  # rosbag2 files:

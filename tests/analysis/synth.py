@@ -14,7 +14,7 @@ G = 9.80665
 @lru_cache(maxsize=64)
 def session(jumps=1, seed=0, rate=150.0, rest_before=0.5, offset_s=0.0, drift_ppm=0.0):
     """A cached synthesized session (noise, clipping, filter latency, clock offset/drift)."""
-    return synthesize_session(jumps, seed=seed, imu=ImuConfig(rate_hz=rate),
+    return synthesize_session(jumps, seed=seed, imu=ImuConfig(imu_rate=rate),
                               clock=McuClock(offset_s=offset_s, drift_ppm=drift_ppm),
                               rest_before=rest_before)
 

@@ -28,7 +28,7 @@ def _node_cmd():
 
 
 def test_node_reports_equal_offline_detector_on_replayed_randomised_data():
-    s = generate(7, jumps=2, handling=0, fixed={'rate_hz': 150.0})     # 25 s of data
+    s = generate(7, jumps=2, handling=0, fixed={'imu_rate': 150.0})     # 25 s of data
     st, a = s.stamps_ns, s.accel
     offline = analyze_samples(zip(st.tolist(), a.tolist(), [False] * len(st)), RobotFigures.load())
     assert len(offline) == 2 and all(r.complete for r in offline)

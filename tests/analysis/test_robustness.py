@@ -31,7 +31,7 @@ def scored():
                 continue
             r = reps[hit[0]]
             used.add(hit[0])
-            rows.append({'rate': s.rate_hz, 'ft': r.flight_time - tj.flight_time,
+            rows.append({'rate': s.imu_rate, 'ft': r.flight_time - tj.flight_time,
                          'eff': r.efficiency - tj.efficiency, 'rel': r.t_release - tj.t_release,
                          'low': FLAG_LOW_CONFIDENCE in r.flags, 'seed': seed})
         false += [(seed, r) for i, r in enumerate(reps) if i not in used]

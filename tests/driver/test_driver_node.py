@@ -26,7 +26,7 @@ def domain():
 
 def test_imu_stream_units_frames_covariance_and_rate(domain):
     with SimProcess('--seed', '1') as sim, start_driver(
-            sim.port, domain, 'linear_acceleration_stddev:=0.1', 'frame_id:=clover_imu') as drv, \
+            sim.port, domain, 'accel_noise:=0.1', 'frame_id:=clover_imu') as drv, \
             RosClient(domain) as ros:
         raw = ros.collect(Imu, 'imu/data_raw', qos.SENSOR_SUB_LOSSLESS)
         data = ros.collect(Imu, 'imu/data', qos.SENSOR_SUB_LOSSLESS)

@@ -16,7 +16,7 @@ from clover_msgs_py.protocol import Event, EventKind, ImuAux, ImuSample
 
 def test_imu_conversion_units_frames_covariance():
     s = ImuSample(5, 16384, 0, 0, 0, 900, 0, -90, 10, -20, 981, 0)
-    noise = ImuNoise(linear_acceleration_stddev=0.1, angular_velocity_stddev=0.01, orientation_stddev=0.05)
+    noise = ImuNoise(accel_noise=0.1, gyro_noise=0.01, orientation_noise=0.05)
     raw, data = imu_messages(s, 1_500_000_123, 'imu_link', noise)
     assert raw.header.frame_id == 'imu_link' and ns_from_time(raw.header.stamp) == 1_500_000_123
     assert (raw.linear_acceleration.x, raw.linear_acceleration.y, raw.linear_acceleration.z) == (0.1, -0.2, 9.81)

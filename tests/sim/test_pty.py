@@ -181,10 +181,18 @@ def test_socket_transport():
             jump(c)
 
 
-@pytest.mark.parametrize('args', [['--rate', '0'], ['--accel-range', '3'], ['--set', 'nope=1'],
-                                  ['--drop-rate', '2'], ['--params', '/nonexistent.yaml']])
-def test_bad_input_exit_2(args):
+@pytest.mark.parametrize('args,reason', [
+    (['--imu-rate', '0'], "'imu_rate' = 0.0 is out of range 1..1000"),
+    (['--accel-range-g', '3'], 'invalid choice'), (['--set', 'nope=1'], 'nope'),
+    (['--drop-rate', '2'], "'drop_rate' = 2.0 is out of range 0..1"), (['--params', '/nonexistent.yaml'], ''),
+    (['--link', '/tmp/x', '--socket', '0'], 'link and socket exclude each other'),
+    # the old names are refused with the new one, never mapped (docs/architecture.md, Vocabulary)
+    (['--rate', '150'], '--rate was renamed: use --imu-rate'),
+    (['--noise', '0.1'], '--noise was renamed: use --accel-noise'),
+    (['--accel-range', '4'], '--accel-range was renamed: use --accel-range-g')])
+def test_bad_input_exit_2(args, reason):
     p = subprocess.run([sys.executable, '-m', 'clover_bringup.cli', 'sim', *args],
                        capture_output=True, text=True, timeout=30, stdin=subprocess.DEVNULL)
     assert p.returncode == 2
     assert p.stdout == '' and len(p.stderr.strip().splitlines()) == 1
+    assert reason in p.stderr

@@ -6,11 +6,11 @@ certain, each finished jump on jump/report, jump/efficiency and an updated jump/
 from __future__ import annotations
 
 import sys
+from dataclasses import dataclass
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -22,16 +22,24 @@ from clover_msgs_py.contract import names, qos
 from clover_msgs_py.contract.convert import event_message, report_status
 from clover_msgs_py.contract.executor import light_executor
 from clover_msgs_py.contract.imu_cdr import ImuCdrError, read_imu
+from clover_msgs_py.contract.parameters import declare
 from clover_msgs_py.contract.readiness import ReadinessReporter
 from clover_msgs_py.contract.stopping import spin_until, stop_on_signals
 from clover_msgs_py.errors import CloverError
+from clover_msgs_py.settings import check, setting
 
 from .detector import DetectorConfig, RobotFigures, StreamingDetector, session_stats
 from .errors import AnalysisInputError
 
-THRESHOLDS = ('push_g', 'min_push', 'max_push_time', 'release_level_g', 'rest_window',
-              'rest_tolerance_g', 'freefall_g', 'quiet_window', 'air_dv', 'min_flight', 'max_flight',
-              'takeoff_level_g', 'landing_level_g', 'accel_range_g', 'noise_g', 'lowpass_hz', 'settle')
+
+@dataclass(frozen=True)
+class AnalysisNodeConfig:
+    """The node's own setting; its other parameters are DetectorConfig's thresholds."""
+    params_file: str | None = setting(None, "robot model YAML; '' = the paper's demonstrator values",
+                                      kind=str, unset='')
+
+    def __post_init__(self) -> None:
+        check(self, AnalysisInputError)
 
 
 class AnalysisNode(Node):
@@ -39,14 +47,11 @@ class AnalysisNode(Node):
 
     def __init__(self) -> None:
         super().__init__(names.ANALYSIS_NODE, namespace=names.NAMESPACE)
-        defaults = DetectorConfig()
-        try:
-            params_file = self.declare_parameter('params_file', '').value
-            values = {k: float(self.declare_parameter(k, float(getattr(defaults, k))).value)
-                      for k in THRESHOLDS}
-        except (ParameterException, InvalidParameterTypeException) as exc:
-            raise AnalysisInputError(f'parameter: {exc}') from None
-        self.config = DetectorConfig(**values)
+        # every parameter declared once with its descriptor (range, read_only): AnalysisNodeConfig
+        # and the detector thresholds of DetectorConfig
+        own = declare(self, AnalysisNodeConfig, AnalysisInputError)
+        self.config = declare(self, DetectorConfig, AnalysisInputError)
+        params_file = own.params_file
         # everything is read at start: refuse runtime changes rather than ignore them
         self.add_on_set_parameters_callback(lambda params: SetParametersResult(
             successful=False, reason='clover_analysis reads its parameters at start only: restart it'))

@@ -7,10 +7,10 @@
     baud: 115200
     imu_rate: 150               # Hz (BNO055 fusion mode; accelerometer fixed at +-4 g)
     frame_id: imu_link
-    linear_acceleration_stddev: 0.08   # m/s^2
-    angular_velocity_stddev: 0.003     # rad/s
-    orientation_stddev: 0.02           # rad
-    magnetic_field_stddev: 1.0e-6      # T
+    accel_noise: 0.08           # m/s^2, accelerometer noise sd (the covariance published)
+    gyro_noise: 0.003           # rad/s
+    orientation_noise: 0.02     # rad
+    mag_noise: 1.0e-6           # T
     heartbeat_rate: 10.0        # Hz: the firmware watchdog trips after 300 ms
     link_timeout: 0.5           # s of silence = link lost
     command_timeout: 1.0

@@ -14,9 +14,9 @@
     port: ''                    # set by `clover up --sim` to the sim's pty link
     imu_rate: 150
     frame_id: imu_link
-    linear_acceleration_stddev: 0.08
-    angular_velocity_stddev: 0.003
-    orientation_stddev: 0.02
+    accel_noise: 0.08
+    gyro_noise: 0.003
+    orientation_noise: 0.02
     wind_speed: 1.0             # the virtual reel: full speed winds in ~1.4 s
     wind_max_duration: 20.0
 /**/clover_analysis:

@@ -1,50 +1,58 @@
 """Driver settings as one validated dataclass; the node's ROS parameters map onto its fields."""
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
+
+from clover_msgs_py.settings import check, setting
 
 from .errors import DriverConfigError
 
 
 @dataclass(frozen=True)
 class DriverConfig:
-    """Everything the link core and the node need; units SI (s, Hz, m/s^2, rad/s, rad, T)."""
-    port: str = '/dev/rfcomm0'           # any pyserial URL: device path, pty, socket://, loop://
-    baud: int = 115200
-    imu_rate: int = 150                  # Hz requested with STREAM
-    frame_id: str = 'imu_link'
-    linear_acceleration_stddev: float = 0.08
-    angular_velocity_stddev: float = 0.003
-    orientation_stddev: float = 0.02
-    magnetic_field_stddev: float = 1e-6
-    heartbeat_rate: float = 10.0         # Hz; the robot's watchdog trips after 300 ms of silence
-    link_timeout: float = 0.5            # s without a valid frame = link lost
-    handshake_timeout: float = 1.0       # s to get HELLO_REPLY after opening the port
-    command_timeout: float = 1.0         # s per command, retransmissions included
-    retransmit_interval: float = 0.15    # s between retransmissions of an unacknowledged command
-    reconnect_min: float = 0.5           # s, first reconnect delay; doubles up to reconnect_max
-    reconnect_max: float = 5.0
-    wind_speed: float = 0.5              # fraction of full reel speed, (0, 1]
-    wind_max_duration: float = 20.0      # s, the reel stops by itself after this
-    clock_asymmetry: float = 0.0         # s, known (down - up) minimum-delay difference of the link
-    diagnostics_rate: float = 1.0        # Hz
+    """Everything the link core and the node need; units SI (s, Hz, m/s^2, rad/s, rad, T).
+
+    Each field is one ROS parameter of the driver node (clover_msgs_py.settings: description,
+    closed range where there is one, start-only unless runtime); open bounds are checked below."""
+    port: str = setting('/dev/rfcomm0', 'robot serial port or pyserial URL (/dev/rfcomm0, a pty, '
+                        'socket://host:port)')
+    baud: int = setting(115200, 'serial baud rate (> 0; SPP ignores it)')
+    imu_rate: int = setting(150, 'IMU rate requested with STREAM [Hz]', range=(1, 1000))
+    frame_id: str = setting('imu_link', 'frame_id of the IMU messages (REP 145)')
+    accel_noise: float = setting(0.08, 'accelerometer noise sd, for the covariance [m/s^2], >= 0')
+    gyro_noise: float = setting(0.003, 'gyroscope noise sd, for the covariance [rad/s], >= 0')
+    orientation_noise: float = setting(0.02, 'orientation sd, for the covariance [rad], >= 0')
+    mag_noise: float = setting(1e-6, 'magnetometer noise sd, for the covariance [T], >= 0')
+    heartbeat_rate: float = setting(10.0, "heartbeats to the robot [Hz]; its watchdog trips after 300 ms",
+                                    range=(4.0, 100.0))
+    link_timeout: float = setting(0.5, 'silence that means the link is lost [s], > 0.05')
+    handshake_timeout: float = setting(1.0, 'wait for HELLO_REPLY after opening the port [s], > 0')
+    command_timeout: float = setting(1.0, 'per command, retransmissions included [s], > 0')
+    retransmit_interval: float = setting(0.15, 'between retransmissions of an unacknowledged command [s], '
+                                         '(0, command_timeout]')
+    reconnect_min: float = setting(0.5, 'first reconnect delay [s]; doubles up to reconnect_max')
+    reconnect_max: float = setting(5.0, 'longest reconnect delay [s], >= reconnect_min')
+    wind_speed: float = setting(0.5, 'reel speed as a fraction of full speed, (0, 1]; changes the next wind',
+                                range=(0.0, 1.0), runtime=True)
+    wind_max_duration: float = setting(20.0, 'the reel stops by itself after this [s]',
+                                       range=(0.001, 65.535), runtime=True)
+    clock_asymmetry: float = setting(0.0, 'known (down - up) minimum-delay difference of the link [s]',
+                                     range=(-1.0, 1.0))
+    diagnostics_rate: float = setting(1.0, '/diagnostics publishing rate [Hz], (0, 50]', range=(0.0, 50.0))
+
+    # old names: refused with the new one (docs/architecture.md, Vocabulary)
+    RENAMED = {'linear_acceleration_stddev': 'accel_noise', 'angular_velocity_stddev': 'gyro_noise',
+               'orientation_stddev': 'orientation_noise', 'magnetic_field_stddev': 'mag_noise'}
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            expected = {'int': int, 'float': (int, float), 'str': str}[f.type]
-            if isinstance(value, bool) or not isinstance(value, expected):
-                raise DriverConfigError(f'parameter {f.name!r} must be {f.type}, got {value!r}')
-            if isinstance(value, float) and not math.isfinite(value):
-                raise DriverConfigError(f'parameter {f.name!r} must be finite, got {value!r}')
+        check(self, DriverConfigError)
         checks = [
             (bool(self.port.strip()), 'port must not be empty'),
             (self.baud > 0, 'baud must be positive'),
             (1 <= self.imu_rate <= 1000, 'imu_rate must be 1..1000 Hz'),
             (bool(self.frame_id.strip()), 'frame_id must not be empty'),
-            (min(self.linear_acceleration_stddev, self.angular_velocity_stddev,
-                 self.orientation_stddev, self.magnetic_field_stddev) >= 0, '*_stddev must be >= 0'),
+            (min(self.accel_noise, self.gyro_noise,
+                 self.orientation_noise, self.mag_noise) >= 0, '*_noise must be >= 0'),
             (4.0 <= self.heartbeat_rate <= 100.0, 'heartbeat_rate must be 4..100 Hz (watchdog is 300 ms)'),
             (self.link_timeout > 0.05, 'link_timeout must be > 0.05 s'),
             (self.handshake_timeout > 0, 'handshake_timeout must be > 0'),
@@ -65,3 +73,6 @@ class DriverConfig:
     def names(cls) -> list[str]:
         """Field (= ROS parameter) names."""
         return [f.name for f in fields(cls)]
+
+
+RUNTIME_PARAMETERS = tuple(f.name for f in fields(DriverConfig) if f.metadata['setting'].runtime)

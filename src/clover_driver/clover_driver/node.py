@@ -9,20 +9,20 @@ from __future__ import annotations
 import sys
 import threading
 import time
-from dataclasses import fields, replace
+from dataclasses import replace
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
-from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import Imu, MagneticField, Temperature, TimeReference
 from std_srvs.srv import SetBool, Trigger
 
 from clover_msgs_py.contract import names, qos
+from clover_msgs_py.contract.parameters import declare
 from clover_msgs_py.contract.readiness import ReadinessReporter
 from clover_msgs_py.contract.stopping import spin_until, stop_on_signals
 from clover_msgs_py.contract.imu_cdr import ImuCdr
@@ -31,11 +31,10 @@ from clover_msgs_py.contract.convert import (ImuNoise, mag_message, robot_event_
 from clover_msgs_py.protocol import (ArmCmd, DisarmCmd, EstopCmd, Event, ImuAux, ImuSample, ReelStop,
                                      ReelWind, Result, RobotState, Status, StreamConfig, StreamField)
 
-from .config import DriverConfig
+from .config import RUNTIME_PARAMETERS, DriverConfig
 from .errors import CommandTimeout, DriverConfigError, LinkDown
 from .health import fault_names, link_health
 from .link_process import LinkProcess
-from .parameters import RUNTIME_PARAMETERS, descriptor
 from .robot_link import LinkState
 
 STREAMING_WINDOW = 0.5      # s: 'streaming' while an IMU sample was published this recently
@@ -56,17 +55,11 @@ class DriverNode(Node):
 
     def __init__(self) -> None:
         super().__init__(names.DRIVER_NODE, namespace=names.NAMESPACE)
-        defaults = DriverConfig()
-        for f in fields(DriverConfig):
-            try:
-                self.declare_parameter(f.name, getattr(defaults, f.name),
-                                       descriptor(f.name, getattr(defaults, f.name)))
-            except (ParameterException, InvalidParameterTypeException) as exc:
-                raise DriverConfigError(f'parameter {f.name!r}: {exc}') from None
-        self.config = DriverConfig(**{n: self.get_parameter(n).value for n in DriverConfig.names()})
+        # every DriverConfig field one parameter with its descriptor (clover_msgs_py.settings)
+        self.config = declare(self, DriverConfig, DriverConfigError)
         self.add_on_set_parameters_callback(self._check_parameters)
-        self.noise = ImuNoise(self.config.linear_acceleration_stddev, self.config.angular_velocity_stddev,
-                              self.config.orientation_stddev, self.config.magnetic_field_stddev)
+        self.noise = ImuNoise(self.config.accel_noise, self.config.gyro_noise,
+                              self.config.orientation_noise, self.config.mag_noise)
         self._imu_cdr = ImuCdr(self.config.frame_id, self.noise)     # serialized: no Imu objects
         self._pub_raw = self.create_publisher(Imu, names.IMU_DATA_RAW, qos.SENSOR_PUB)
         self._pub_data = self.create_publisher(Imu, names.IMU_DATA, qos.SENSOR_PUB)

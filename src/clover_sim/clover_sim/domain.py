@@ -31,9 +31,9 @@ SUB = int(round(FS / INTERNAL_RATE))
 
 # session-level draws: name -> (low, high, physics)
 DOMAIN: dict[str, tuple[float, float, str]] = {
-    'rate_hz': (100.0, 200.0, 'Hz, output data rate: one of 100, 150, 200'),
+    'imu_rate': (100.0, 200.0, 'Hz, output data rate: one of 100, 150, 200'),
     'tilt_deg': (0.0, 25.0, 'deg, mounting tilt of the IMU on the upper plate'),
-    'noise': (0.02, 0.15, 'm/s^2, white noise per axis (BNO055: ~0.02 at 62.5 Hz bandwidth, '
+    'accel_noise': (0.02, 0.15, 'm/s^2, white noise per axis (BNO055: ~0.02 at 62.5 Hz bandwidth, '
               'more with motor EMI)'),
     'gap_rate': (0.0, 0.2, '1/s, Bluetooth burst gaps (SPP buffer overflow / retransmission)'),
     'gap_len': (2, 8, 'samples lost per burst gap'),
@@ -63,7 +63,7 @@ class SynthSession:
     stamps_ns: np.ndarray
     accel: np.ndarray
     sat: np.ndarray
-    rate_hz: float
+    imu_rate: float
     tilt_deg: float
     jumps: tuple[TrueJump, ...]
     handling: tuple[tuple[str, float, float], ...]     # (kind, start s, end s)
@@ -265,7 +265,7 @@ def generate(seed: int, *, jumps: int = 3, handling: int = 2, handling_only_s: f
     for name, rg in DOMAIN.items():
         if name in fixed:
             draws[name] = fixed[name]
-        elif name == 'rate_hz':
+        elif name == 'imu_rate':
             draws[name] = float(rng.choice([100.0, 150.0, 200.0]))
         elif name == 'gap_len':
             draws[name] = (int(rg[0]), int(rg[1]))
@@ -301,11 +301,11 @@ def generate(seed: int, *, jumps: int = 3, handling: int = 2, handling_only_s: f
         b.rest(rng.uniform(0.5, 1.5))
     b.rest(1.0)
     f_body = np.concatenate(b.chunks)
-    imu = ImuConfig(rate_hz=draws['rate_hz'], accel_noise=draws['noise'],
+    imu = ImuConfig(imu_rate=draws['imu_rate'], accel_noise=draws['accel_noise'],
                     tilt=math.radians(draws['tilt_deg']))
     R = tilt_matrix(math.radians(draws['tilt_deg']), rng.uniform(0, 2 * np.pi))
-    phase = rng.uniform(0, 1.0 / draws['rate_hz'])
-    t, a, sat = sensor_chain(f_body, 0.0, draws['rate_hz'], phase, rng, imu, R)
+    phase = rng.uniform(0, 1.0 / draws['imu_rate'])
+    t, a, sat = sensor_chain(f_body, 0.0, draws['imu_rate'], phase, rng, imu, R)
     if gaps and draws['gap_rate'] > 0:
         keep = np.ones(len(t), bool)
         n_gaps = rng.poisson(draws['gap_rate'] * t[-1])
@@ -319,5 +319,5 @@ def generate(seed: int, *, jumps: int = 3, handling: int = 2, handling_only_s: f
                                't_takeoff': tj.t_takeoff + base, 't_landing': tj.t_landing + base})
                    for tj in truths)
     hand = tuple((k, s + base, e + base) for k, s, e in b.handling)
-    return SynthSession(stamps_ns=stamps, accel=a, sat=sat, rate_hz=draws['rate_hz'],
+    return SynthSession(stamps_ns=stamps, accel=a, sat=sat, imu_rate=draws['imu_rate'],
                         tilt_deg=draws['tilt_deg'], jumps=truths, handling=hand, draws=draws)

@@ -99,7 +99,7 @@ class Firmware:
         self.last_cmd_id = 0
         self.watchdog_ms = c.watchdog_ms
         self.reel_max_speed = c.reel_max_speed
-        self.imu_rate = c.imu.rate_hz
+        self.imu_rate = c.imu.imu_rate
         self.imu.accel_range_g = c.imu.accel_range_g
         self.fields = StreamField.NONE
         self._next_imu = self._next_slow = math.inf

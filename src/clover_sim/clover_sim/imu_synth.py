@@ -30,12 +30,12 @@ UINT32 = 1 << 32
 @dataclass(frozen=True)
 class ImuConfig:
     """Sensor configuration and noise (SI units; range in g)."""
-    rate_hz: float = 150.0
+    imu_rate: float = 150.0
     accel_range_g: float = 4.0
     lowpass_hz: float = 62.5
     accel_noise: float = 0.08        # m/s^2, white noise stddev per sample
     gyro_noise: float = 0.003        # rad/s
-    mag_noise: float = 0.3           # uT
+    mag_noise_ut: float = 0.3           # uT
     vibration_g: float = 0.06        # g, motor vibration amplitude at full reel speed
     vibration_hz: float = 47.0       # Hz
     tilt: float = math.radians(1.5)  # rad, mounting tilt of the sensor (domain range 0..25 deg)
@@ -44,13 +44,13 @@ class ImuConfig:
     temperature_c: float = 26.0
 
     def __post_init__(self) -> None:
-        if not 1 <= self.rate_hz <= 1000:
-            raise SimInputError(f'IMU rate {self.rate_hz:g} Hz is not in 1..1000')
+        if not 1 <= self.imu_rate <= 1000:
+            raise SimInputError(f'IMU rate {self.imu_rate:g} Hz is not in 1..1000')
         if self.accel_range_g not in (2, 4, 8, 16):
             raise SimInputError(f'accel range {self.accel_range_g:g} g is not one of 2, 4, 8, 16')
         if not 0 < self.lowpass_hz < INTERNAL_RATE / 2:
             raise SimInputError(f'low-pass {self.lowpass_hz:g} Hz must be in (0, {INTERNAL_RATE / 2:g})')
-        for name in ('accel_noise', 'gyro_noise', 'mag_noise', 'vibration_g'):
+        for name in ('accel_noise', 'gyro_noise', 'mag_noise_ut', 'vibration_g'):
             if not getattr(self, name) >= 0:
                 raise SimInputError(f'{name} must be >= 0')
         if not 0 <= self.tilt <= math.pi / 2:
@@ -69,12 +69,12 @@ def tilt_matrix(tilt: float, azimuth: float) -> np.ndarray:
     return Rot      # (v @ Rot) = Rot^T v: the sensor frame is the body frame rotated by +tilt
 
 
-def sensor_chain(f_body: np.ndarray, t0: float, rate_hz: float, phase: float, rng,
+def sensor_chain(f_body: np.ndarray, t0: float, imu_rate: float, phase: float, rng,
                  config: 'ImuConfig', rotation: np.ndarray | None = None):
     """Whole-array BNO055 chain: body-frame force at INTERNAL_RATE from t0 -> (t, accel, sat).
 
     Rotation into the sensor frame, clip at the range, 62.5 Hz Butterworth, sampling at
-    t0 + phase + k / rate_hz (the latest internal sample), white noise, 0.01 m/s^2 quantisation.
+    t0 + phase + k / imu_rate (the latest internal sample), white noise, 0.01 m/s^2 quantisation.
     """
     R = config.rotation() if rotation is None else rotation
     lim = config.accel_range_g * STANDARD_GRAVITY
@@ -82,8 +82,8 @@ def sensor_chain(f_body: np.ndarray, t0: float, rate_hz: float, phase: float, rn
     sos = signal.butter(2, config.lowpass_hz, fs=INTERNAL_RATE, output='sos')
     zi = signal.sosfilt_zi(sos)[:, :, None] * x[0][None, None, :]
     y, _ = signal.sosfilt(sos, x, axis=0, zi=zi)
-    n_out = int((len(x) / INTERNAL_RATE - phase) * rate_hz)
-    t = t0 + phase + np.arange(max(n_out, 0)) / rate_hz
+    n_out = int((len(x) / INTERNAL_RATE - phase) * imu_rate)
+    t = t0 + phase + np.arange(max(n_out, 0)) / imu_rate
     idx = np.minimum(np.floor((t - t0) * INTERNAL_RATE + 1e-9).astype(np.int64), len(y) - 1)
     a = y[idx] + rng.normal(0.0, config.accel_noise, (len(idx), 3))
     a = np.clip(np.round(a * ACCEL_LSB_PER_MPS2) / ACCEL_LSB_PER_MPS2, -lim, lim)
@@ -203,6 +203,6 @@ class ImuSynth:
     def aux(self, t_us: int) -> ImuAux:
         """The slow IMU_AUX frame: magnetometer (noisy), temperature, calibrated CALIB_STAT."""
         c = self.config
-        m = [int(round((v + self._rng.normal(0.0, c.mag_noise)) * MAG_LSB_PER_UT)) for v in c.mag_field]
+        m = [int(round((v + self._rng.normal(0.0, c.mag_noise_ut)) * MAG_LSB_PER_UT)) for v in c.mag_field]
         return ImuAux(t_us=t_us, mx=m[0], my=m[1], mz=m[2],
                       temperature_c=int(round(c.temperature_c)), calib=0xFF)

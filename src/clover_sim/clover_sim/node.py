@@ -4,7 +4,6 @@ The server itself runs in a child process (clover_sim.serve_process): its timing
 this process's rclpy threads and interpreter lock."""
 from __future__ import annotations
 
-import argparse
 import sys
 
 import rclpy
@@ -16,22 +15,16 @@ from std_srvs.srv import Trigger
 
 from clover_msgs_py.contract import names, qos
 from clover_msgs_py.contract.convert import report_status
+from clover_msgs_py.contract.parameters import declare
 from clover_msgs_py.contract.readiness import ReadinessReporter
 from clover_msgs_py.contract.stopping import spin_until, stop_on_signals
 from clover_msgs_py.errors import CloverError
 
+from . import sim_cli
+from .config import SimConfig
+from .errors import SimInputError
 from .serve_process import ServeProcess
 from .truth import EXTRA_KEYS, JumpTruth
-
-# parameter name -> default; mirrors the `clover sim` options (docs/sim.md)
-PARAMETERS = {
-    'link': '', 'socket': -1, 'params': '', 'set': [''], 'rate': 150.0, 'accel_range': 4.0,
-    'noise': 0.08, 'gyro_noise': 0.003, 'clock_offset': 0.0, 'clock_drift_ppm': 0.0,
-    'watchdog_ms': 300.0, 'reel_max_speed': 1.0, 'seed': 0, 'drop_rate': 0.0, 'flip_rate': 0.0,
-    'fault_direction': 'tx', 'latency': 0.0, 'burst': 0, 'link_drop_after': 0.0,
-    'link_drop_count': 1, 'link_down': 0.5, 'reboot_after': 0.0, 'auto_redock': -1.0,
-    'truth_json': '', 'speed': 1.0, 'tx_log': False, 'firmware': '',
-}
 
 
 class SimNode(Node):
@@ -39,22 +32,9 @@ class SimNode(Node):
 
     def __init__(self) -> None:
         super().__init__(names.SIM_NODE, namespace=names.NAMESPACE)
-        values = {k: self.declare_parameter(k, v).value for k, v in PARAMETERS.items()}
-        args = argparse.Namespace(
-            link=values['link'] or None, socket=values['socket'] if values['socket'] >= 0 else None,
-            params=values['params'] or None, set=[s for s in values['set'] if s],
-            rate=values['rate'], accel_range=values['accel_range'], noise=values['noise'],
-            gyro_noise=values['gyro_noise'], clock_offset=values['clock_offset'],
-            clock_drift_ppm=values['clock_drift_ppm'], watchdog_ms=values['watchdog_ms'],
-            reel_max_speed=values['reel_max_speed'], seed=values['seed'],
-            drop_rate=values['drop_rate'], flip_rate=values['flip_rate'],
-            fault_direction=values['fault_direction'], latency=values['latency'],
-            burst=values['burst'], link_drop_after=values['link_drop_after'] or None,
-            link_drop_count=values['link_drop_count'], link_down=values['link_down'],
-            reboot_after=values['reboot_after'] or None,
-            auto_redock=values['auto_redock'] if values['auto_redock'] >= 0 else None,
-            truth_json=values['truth_json'] or None, fast=False, speed=values['speed'],
-            exit_on_stdin_eof=False, tx_log=values['tx_log'], firmware=values['firmware'] or None)
+        # one parameter per SimConfig setting, with its descriptor (the `clover sim` options' names)
+        self.config = declare(self, SimConfig, SimInputError)
+        args = sim_cli.namespace(self.config)
         self.truth_pub = self.create_publisher(DiagnosticStatus, names.SIM_TRUTH, qos.EVENTS)
         self.server = ServeProcess(args, on_truth=self._publish_truth,
                                    log=lambda text: self.get_logger().info(text))

@@ -7,10 +7,12 @@ import signal
 import sys
 
 from clover_model import parse_assignment
+from clover_msgs_py import settings
 from clover_msgs_py.cli import run_alone
 
+from .config import SimConfig
 from .errors import SimInputError
-from .faults import DIRECTIONS, FaultConfig
+from .faults import FaultConfig
 from .firmware import FirmwareConfig
 from .imu_synth import ImuConfig, McuClock
 from .server import ServerConfig, SimServer
@@ -20,48 +22,19 @@ FAST_SPEED = 10.0
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    """The options shared by `clover sim` (and mirrored by the node's parameters)."""
-    g = p.add_mutually_exclusive_group()
-    g.add_argument('--link', metavar='PATH', help='stable symlink to the pty slave')
-    g.add_argument('--socket', metavar='PORT', type=int,
-                   help='serve TCP on 127.0.0.1:PORT instead of a pty (0 = any free port)')
-    p.add_argument('--params', metavar='FILE', help='model parameter YAML (default: demonstrator)')
-    p.add_argument('--set', metavar='NAME=VALUE', action='append', default=[],
-                   help='override one model parameter (repeatable)')
-    p.add_argument('--rate', metavar='HZ', type=float, default=150.0, help='default IMU rate')
-    p.add_argument('--accel-range', metavar='G', type=float, default=4.0, help='2, 4, 8 or 16 g')
-    p.add_argument('--noise', metavar='M/S2', type=float, default=0.08, help='accel noise stddev')
-    p.add_argument('--gyro-noise', metavar='RAD/S', type=float, default=0.003)
-    p.add_argument('--clock-offset', metavar='S', type=float, default=0.0,
-                   help='MCU clock at boot (s; large values test the uint32 wrap)')
-    p.add_argument('--clock-drift-ppm', metavar='PPM', type=float, default=0.0)
-    p.add_argument('--watchdog-ms', metavar='MS', type=float, default=300.0)
-    p.add_argument('--reel-max-speed', metavar='RAD/S', type=float, default=1.0,
-                   help='theta rate at full reel speed')
-    p.add_argument('--seed', metavar='N', type=int, default=0)
-    p.add_argument('--drop-rate', metavar='R', type=float, default=0.0, help='per byte')
-    p.add_argument('--flip-rate', metavar='R', type=float, default=0.0, help='per bit')
-    p.add_argument('--fault-direction', choices=DIRECTIONS, default='tx',
-                   help='where drops/flips apply: tx = robot->PC (default), rx, both')
-    p.add_argument('--latency', metavar='S', type=float, default=0.0, help='link latency, both directions')
-    p.add_argument('--burst', metavar='BYTES', type=int, default=0, help='SPP-like bursts (230)')
-    p.add_argument('--link-drop-after', metavar='S', type=float)
-    p.add_argument('--link-drop-count', metavar='N', type=int, default=1)
-    p.add_argument('--link-down', metavar='S', type=float, default=0.5)
-    p.add_argument('--reboot-after', metavar='S', type=float)
-    p.add_argument('--auto-redock', metavar='S', type=float,
-                   help='re-dock automatically S seconds after each landing')
-    p.add_argument('--truth-json', metavar='FILE', help='write the ground truth here')
-    p.add_argument('--tx-log', action='store_true',
-                   help="record every IMU frame sent in the truth file ('tx_imu')")
+    """`clover sim`'s options: one per SimConfig setting (the node's parameters), plus the run's own."""
+    settings.add_arguments(p, SimConfig)
     p.add_argument('--fast', action='store_true',
                    help=f'run faster than real time (x{FAST_SPEED:g}, or --speed)')
-    p.add_argument('--speed', metavar='X', type=float, help='simulation seconds per wall second')
     p.add_argument('--duration', metavar='S', type=float, help='stop after S s of simulation time')
-    p.add_argument('--firmware', metavar='ELF',
-                   help='run this AVR firmware ELF in simavr instead of the Python robot '
-                        '(firmware in the loop; build it with make -C firmware)')
     p.add_argument('--exit-on-stdin-eof', action='store_true', help=argparse.SUPPRESS)
+
+
+def namespace(config: SimConfig, fast: bool = False, duration=None, exit_on_stdin_eof: bool = False):
+    """The options `build` takes, from a SimConfig (the node's way in)."""
+    values = {name: getattr(config, name) for name in settings.settings(SimConfig)}
+    values['set'] = list(values['set'])
+    return argparse.Namespace(**values, fast=fast, duration=duration, exit_on_stdin_eof=exit_on_stdin_eof)
 
 
 def register(subparsers) -> None:
@@ -86,13 +59,14 @@ FIRMWARE_OWN = {'clock_offset': 0.0, 'clock_drift_ppm': 0.0, 'watchdog_ms': 300.
 def build(args, on_truth=None, log=None):
     """A SimServer (or FirmwareServer with --firmware) from parsed options; raises SimInputError."""
     from . import jump_profile
+    settings.from_namespace(SimConfig, args)       # type, range, choices of every option
     speed = args.speed if args.speed is not None else (FAST_SPEED if args.fast else 1.0)
     if not speed > 0:
         raise SimInputError(f'speed {speed:g} must be > 0')
     params = jump_profile.load(args.params, _overrides(args.set))
     profile = jump_profile.build_profile(params)
-    imu = ImuConfig(rate_hz=args.rate, accel_range_g=args.accel_range, accel_noise=args.noise,
-                    gyro_noise=args.gyro_noise)
+    imu = ImuConfig(imu_rate=args.imu_rate, accel_range_g=args.accel_range_g,
+                    accel_noise=args.accel_noise, gyro_noise=args.gyro_noise)
     if getattr(args, 'firmware', None):
         return _build_firmware(args, speed, profile, imu, on_truth, log)
     fw = FirmwareConfig(imu=imu, clock=McuClock(args.clock_offset, args.clock_drift_ppm),

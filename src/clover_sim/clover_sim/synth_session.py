@@ -25,7 +25,7 @@ class Session:
     times: np.ndarray                 # true time of each sample (s)
     truth: tuple                      # truth.JumpTruth per jump
     events: tuple                     # EVENT messages the firmware sent (repeats included)
-    rate_hz: float
+    imu_rate: float
     clock: McuClock
 
     def accel_z(self) -> np.ndarray:
@@ -52,7 +52,7 @@ def synthesize_session(jumps: int = 1, *, params=None, imu: ImuConfig = ImuConfi
         cmd[0] += 1
         out.extend(fw.handle(msg_factory(cmd[0]), t))
 
-    step = 1.0 / imu.rate_hz / 2
+    step = 1.0 / imu.imu_rate / 2
     t = 0.0
 
     def run_until(t_end, stop=None):
@@ -64,7 +64,7 @@ def synthesize_session(jumps: int = 1, *, params=None, imu: ImuConfig = ImuConfi
                 return
 
     run_until(0.05)
-    send(lambda i: StreamConfig(cmd_id=i, rate_hz=int(round(imu.rate_hz)), fields=7), t)
+    send(lambda i: StreamConfig(cmd_id=i, rate_hz=int(round(imu.imu_rate)), fields=7), t)
     for k in range(jumps):
         run_until(t + rest_before)
         send(lambda i: ArmCmd(cmd_id=i), t)
@@ -77,4 +77,4 @@ def synthesize_session(jumps: int = 1, *, params=None, imu: ImuConfig = ImuConfi
     samples = [(tt, m) for tt, m in out if isinstance(m, ImuSample)]
     events = tuple(m for _, m in out if isinstance(m, Event))
     return Session(samples=tuple(m for _, m in samples), times=np.array([tt for tt, _ in samples]),
-                   truth=tuple(fw.truths), events=events, rate_hz=imu.rate_hz, clock=clock)
+                   truth=tuple(fw.truths), events=events, imu_rate=imu.imu_rate, clock=clock)

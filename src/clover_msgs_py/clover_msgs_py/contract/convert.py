@@ -20,11 +20,11 @@ from .report import JumpReport, SessionStats
 
 @dataclass(frozen=True)
 class ImuNoise:
-    """Configured noise standard deviations (the *_stddev parameters), SI units."""
-    linear_acceleration_stddev: float = 0.08    # m/s^2 (BNO055 noise density x bandwidth)
-    angular_velocity_stddev: float = 0.003      # rad/s
-    orientation_stddev: float = 0.02            # rad
-    magnetic_field_stddev: float = 1e-6         # T
+    """Configured noise standard deviations (the driver's *_noise parameters), SI units."""
+    accel_noise: float = 0.08          # m/s^2 (BNO055 noise density x bandwidth)
+    gyro_noise: float = 0.003          # rad/s
+    orientation_noise: float = 0.02    # rad
+    mag_noise: float = 1e-6            # T
 
 
 def time_from_ns(ns: int) -> Time:
@@ -56,14 +56,14 @@ class ImuConverter:
     def __init__(self, frame_id: str, noise: ImuNoise) -> None:
         self.raw = Imu()
         self.raw.header.frame_id = frame_id
-        self.raw.angular_velocity_covariance = _diag(noise.angular_velocity_stddev)
-        self.raw.linear_acceleration_covariance = _diag(noise.linear_acceleration_stddev)
+        self.raw.angular_velocity_covariance = _diag(noise.gyro_noise)
+        self.raw.linear_acceleration_covariance = _diag(noise.accel_noise)
         self.raw.orientation_covariance = list(_NOT_REPORTED)
         self.data = Imu()
         self.data.header.frame_id = frame_id
         self.data.angular_velocity_covariance = self.raw.angular_velocity_covariance
         self.data.linear_acceleration_covariance = self.raw.linear_acceleration_covariance
-        self._orientation_cov = _diag(noise.orientation_stddev)
+        self._orientation_cov = _diag(noise.orientation_noise)
         self._has_orientation: bool | None = None
 
     def __call__(self, sample: ImuSample, stamp_ns: int) -> tuple[Imu, Imu]:
@@ -99,7 +99,7 @@ def mag_message(aux: ImuAux, stamp_ns: int, frame_id: str, noise: ImuNoise) -> M
     msg.header.stamp = time_from_ns(stamp_ns)
     msg.header.frame_id = frame_id
     msg.magnetic_field.x, msg.magnetic_field.y, msg.magnetic_field.z = aux.magnetic_field
-    msg.magnetic_field_covariance = _diag(noise.magnetic_field_stddev)
+    msg.magnetic_field_covariance = _diag(noise.mag_noise)
     return msg
 
 
