@@ -19,7 +19,7 @@ MATCH = 0.02
 def jumps(rng, n, prof):
     js, t = [], 3.0
     for _ in range(n):
-        js.append(S.JumpSound(t, t + prof.t_takeoff, t + prof.t_landing, t - rng.uniform(2, 5)))
+        js.append(S.JumpSound(t, t + prof.push_time, t + prof.t_landing, t - rng.uniform(2, 5)))
         t += prof.t_landing + rng.uniform(4, 8)
     return js
 

@@ -55,6 +55,12 @@ def test_two_namespaced_stacks_keep_their_parameters(tmp_path):
         text = clover(domain, 'param', 'describe', '/robot1/clover_driver', 'wind_speed')
         assert 'Min value: 0.0' in text.stdout and 'Max value: 1.0' in text.stdout, text.stdout + text.stderr
         assert param(domain, 'describe', '/robot1/clover_driver', 'port')['read_only']
+        # the sim and the analysis describe theirs too: range and start-only (clover_msgs_py.settings)
+        text = clover(domain, 'param', 'describe', '/robot1/clover_sim', 'imu_rate')
+        assert 'Min value: 1' in text.stdout and 'Max value: 1000' in text.stdout, text.stdout + text.stderr
+        assert 'Read only: true' in text.stdout and '[Hz]' in text.stdout
+        doc = param(domain, 'describe', '/robot2/clover_analysis', 'push_g')
+        assert doc['read_only'] and doc['range']['min'] == 0.5 and doc['range']['max'] == 16.0, doc
         assert param(domain, 'set', '/robot1/clover_driver', 'wind_speed', '0.9')['success']
         assert param(domain, 'get', '/robot1/clover_driver', 'wind_speed')['value'] == 0.9
         r = clover(domain, 'param', 'set', '/robot1/clover_driver', 'imu_rate', '200')

@@ -21,7 +21,7 @@ def run(*args, ok=True):
 
 def test_jump_json():
     out = json.loads(run('jump', '--json').stdout)
-    for key in ('E_P', 't_takeoff', 'v0', 'E_K', 'efficiency', 'flight_time', 'apex', 'params'):
+    for key in ('E_P', 'push_time', 'v0', 'E_K', 'efficiency', 'flight_time', 'apex', 'params'):
         assert key in out
     assert out['v0'] == pytest.approx(2.90, abs=0.01)
     assert 0 < out['efficiency'] < 1

@@ -58,7 +58,7 @@ def test_undamped_efficiency(undamped):
 def test_damped_jump(damped, undamped):
     assert damped.v0 == pytest.approx(2.90, abs=0.01)
     assert 63.0 <= 100 * damped.efficiency <= 63.1 + 1e-9
-    assert 1e3 * (damped.t_takeoff - undamped.t_takeoff) == pytest.approx(33, abs=1)
+    assert 1e3 * (damped.push_time - undamped.push_time) == pytest.approx(33, abs=1)
     assert damped.flight_time == pytest.approx(0.592, abs=0.002)
     assert damped.E_K == pytest.approx(M.total_mass(PAPER) * damped.v0**2 / 2)
     assert damped.apex == pytest.approx(damped.v0**2 / (2 * PAPER.g))
@@ -68,7 +68,7 @@ def test_takeoff_is_where_ground_reaction_vanishes(damped):
     c = damped.curves
     assert abs(c.F_N[-1]) < 1e-6
     assert np.all(c.F_N[:-1] > 0)
-    assert c.F_N_at(damped.t_takeoff) == pytest.approx(0.0, abs=1e-6)
+    assert c.F_N_at(damped.push_time) == pytest.approx(0.0, abs=1e-6)
     # the dense solution evaluates h'' anywhere and agrees with the samples
     assert np.allclose(c.hddot_at(c.t), c.hddot, rtol=1e-6, atol=1e-6)
     assert c.h[0] == pytest.approx(M.h(PAPER, PAPER.theta0))

@@ -8,6 +8,7 @@ from clover_analysis.detector import DetectorConfig
 from clover_analysis.errors import AnalysisInputError
 from clover_driver.config import RUNTIME_PARAMETERS, DriverConfig
 from clover_driver.errors import DriverConfigError
+from clover_msgs_py.errors import InputError
 from clover_msgs_py.settings import flag, from_namespace, from_ros, settings, to_ros
 from clover_sim import sim_cli
 from clover_sim.config import SimConfig
@@ -61,18 +62,17 @@ def test_cli_flags_are_the_parameter_names():
                          '--set', 'mu_c=0.02', '--auto-redock', '1.5'])
     cfg = from_namespace(SimConfig, args)
     assert (cfg.imu_rate, cfg.accel_range_g, cfg.accel_noise, cfg.set, cfg.auto_redock, cfg.socket) == \
-        (200.0, 8.0, 0.05, ('mu_c=0.02',), 1.5, None)
+        (200, 8.0, 0.05, ('mu_c=0.02',), 1.5, None)
     back = sim_cli.namespace(cfg)
     assert {k: getattr(back, k) for k in settings(SimConfig)} == \
         {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(args).items() if k in settings(SimConfig)}
 
 
 @pytest.mark.parametrize('old,new', sorted(SimConfig.RENAMED.items()))
-def test_old_flags_are_refused_naming_the_new_one(old, new, capsys):
-    with pytest.raises(SystemExit) as exc:
-        _parser().parse_args([flag(old), '1'])
-    assert exc.value.code == 2
-    assert f'{flag(old)} was renamed: use {flag(new)}' in capsys.readouterr().err
+def test_old_flags_are_refused_naming_the_new_one(old, new):
+    args = _parser().parse_args([flag(old), '1'])
+    with pytest.raises(InputError, match=f'^{flag(old)} was renamed: use {flag(new)}$'):
+        from_namespace(SimConfig, args)
 
 
 def test_one_vocabulary_across_the_nodes():

@@ -58,7 +58,7 @@ def test_arm_wind_jump_events_in_order_and_truth(profile):
     (truth,) = fw.truths
     t_rel = 0.1 + (profile.theta_standing - profile.params.theta0) / 1.0
     assert truth.t_release == pytest.approx(t_rel, abs=1e-9)
-    assert truth.t_takeoff - truth.t_release == pytest.approx(profile.t_takeoff)
+    assert truth.t_takeoff - truth.t_release == pytest.approx(profile.push_time)
     assert truth.t_landing - truth.t_takeoff == pytest.approx(profile.flight_time)
     assert events[0].value == round(profile.params.theta0 * 1e6)
     assert [e.t_us for e in events[::3]] == [truth.mcu_release_us, truth.mcu_takeoff_us, truth.mcu_landing_us]

@@ -72,3 +72,14 @@ def test_truth_topic_and_redock(node_proc):
         node.destroy_node()
     finally:
         rclpy.shutdown()
+
+
+@pytest.mark.parametrize('params,reason', [
+    (['-p', 'rate:=100.0'], "parameter 'rate' was renamed: use 'imu_rate'"),        # old name: refused
+    (['-p', 'imu_rate:=5000'], 'imu_rate'),                                         # out of range
+    (['-p', 'link:=/tmp/clover-x', '-p', 'socket:=0'], 'link and socket exclude each other')])
+def test_bad_parameters_stop_the_node_with_one_line(params, reason):
+    p = subprocess.run(NODE + ['--ros-args', *params], capture_output=True, text=True, timeout=30,
+                       stdin=subprocess.DEVNULL)
+    assert p.returncode == 2 and reason in p.stderr, p.stderr
+    assert 'Traceback' not in p.stderr

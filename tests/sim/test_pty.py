@@ -61,7 +61,7 @@ def test_handshake_jump_truth_matches_model(tmp_path):
     assert truth['v0'] == pytest.approx(model.v0, rel=1e-9)
     assert truth['efficiency'] == pytest.approx(model.efficiency, rel=1e-9)
     assert truth['t_landing'] - truth['t_takeoff'] == pytest.approx(model.flight_time)
-    assert truth['t_takeoff'] - truth['t_release'] == pytest.approx(model.t_takeoff)
+    assert truth['t_takeoff'] - truth['t_release'] == pytest.approx(model.push_time)
 
 
 def test_params_override_changes_truth():
@@ -182,8 +182,8 @@ def test_socket_transport():
 
 
 @pytest.mark.parametrize('args,reason', [
-    (['--imu-rate', '0'], "'imu_rate' = 0.0 is out of range 1..1000"),
-    (['--accel-range-g', '3'], 'invalid choice'), (['--set', 'nope=1'], 'nope'),
+    (['--imu-rate', '0'], "'imu_rate' = 0 is out of range 1..1000"),
+    (['--accel-range-g', '3'], "'accel_range_g' = 3.0 is not one of 2, 4, 8, 16"), (['--set', 'nope=1'], 'nope'),
     (['--drop-rate', '2'], "'drop_rate' = 2.0 is out of range 0..1"), (['--params', '/nonexistent.yaml'], ''),
     (['--link', '/tmp/x', '--socket', '0'], 'link and socket exclude each other'),
     # the old names are refused with the new one, never mapped (docs/architecture.md, Vocabulary)

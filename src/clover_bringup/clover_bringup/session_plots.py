@@ -75,7 +75,7 @@ def model_curves(path: Path, results, s: dict) -> None:
         label = 'undamped' if r.params.mu_c == 0 else f'damped, fitted $\\mu_C$ = {r.params.mu_c * 1e3:.3f}e-3 N m'
         for ax, y in zip(axes, (c.h, c.hdot, c.hddot)):
             ax.plot(c.t, y, ls, label=label)
-            ax.axvline(r.t_takeoff, ls=ls, lw=0.7, color='0.5')
+            ax.axvline(r.push_time, ls=ls, lw=0.7, color='0.5')
     rtt = s['statistics']['release_to_takeoff']
     v0 = s['statistics']['v0']
     for ax in axes:
@@ -91,7 +91,7 @@ def model_curves(path: Path, results, s: dict) -> None:
     axes[1].set_ylabel('$\\dot h$ [m/s]')
     axes[2].set_ylabel('$\\ddot h$ [m/s$^2$]')
     axes[2].set_xlabel('t [s] since the latch release (grey lines: model take-off)')
-    t_end = max(r.t_takeoff for r in results) * 1.5
+    t_end = max(r.push_time for r in results) * 1.5
     if rtt['mean'] is not None:
         t_end = max(t_end, rtt['mean'] * 1.3)
     axes[0].set_xlim(0, t_end)

@@ -104,7 +104,7 @@ def summarize(data: SessionData, state: SessionState | None = None, params_file:
                        'release_to_takeoff': rtt.to_dict()},
         'mu_c': mu.to_dict(),
         'model': {'mu_c_params': params.mu_c, 'undamped_flight_time': undamped.flight_time,
-                  'undamped_efficiency': undamped.efficiency, 'undamped_t_takeoff': undamped.t_takeoff},
+                  'undamped_efficiency': undamped.efficiency, 'undamped_push_time': undamped.push_time},
         'paper': PAPER,
         'figures': dict(FIGURES),
     }

@@ -1,9 +1,9 @@
 # clover up --sim: the virtual robot on a pseudo-terminal, with the same driver and analysis.
 /**/clover_sim:
   ros__parameters:
-    rate: 150.0                 # Hz IMU rate the firmware defaults to
-    accel_range: 4.0            # g
-    noise: 0.08                 # m/s^2 accelerometer noise
+    imu_rate: 150               # Hz IMU rate the firmware defaults to
+    accel_range_g: 4.0          # g
+    accel_noise: 0.08           # m/s^2 accelerometer noise sd
     gyro_noise: 0.003           # rad/s
     clock_offset: 3.0           # s: the MCU clock is not the PC's
     clock_drift_ppm: 40.0       # a typical crystal
@@ -14,9 +14,9 @@
     port: ''                    # set by `clover up --sim` to the sim's pty link
     imu_rate: 150
     frame_id: imu_link
-    accel_noise: 0.08
-    gyro_noise: 0.003
-    orientation_noise: 0.02
+    accel_noise: 0.08           # m/s^2: the sd the covariance says (the sim's own, above)
+    gyro_noise: 0.003           # rad/s
+    orientation_noise: 0.02     # rad
     wind_speed: 1.0             # the virtual reel: full speed winds in ~1.4 s
     wind_max_duration: 20.0
 /**/clover_analysis:

@@ -47,7 +47,7 @@ def cmd_jump(args) -> int:
         return 0
     print(f'mechanics     {r.mechanics} (per dyad; robot = {DYADS} dyads)')
     print(f'E_P           {r.E_P:.4f} J      (one band; robot {r.E_P_robot:.4f} J)')
-    print(f't_takeoff     {1e3 * r.t_takeoff:.1f} ms')
+    print(f'push_time     {1e3 * r.push_time:.1f} ms')
     print(f'v0            {r.v0:.4f} m/s')
     print(f'E_K           {r.E_K:.4f} J      (robot {r.E_K_robot:.4f} J)')
     print(f'efficiency    {100 * r.efficiency:.2f} %')
@@ -76,13 +76,13 @@ def cmd_sweep(args) -> int:
     if args.json:
         _print_json(result.to_dict() | {'mechanics': args.mechanics, 'params': params.to_dict()})
     else:
-        print(f'{args.name + " [" + unit(args.name) + "]":>16}  efficiency      v0    t_takeoff')
+        print(f'{args.name + " [" + unit(args.name) + "]":>16}  efficiency      v0    push_time')
         for row in result.to_dict()['rows']:
             if row['efficiency'] is None:
                 print(f'{row["value"]:16.6g}  no jump: {row["error"]}')
             else:
                 print(f'{row["value"]:16.6g}  {100 * row["efficiency"]:8.2f} %  {row["v0"]:6.3f} m/s'
-                      f'  {1e3 * row["t_takeoff"]:6.1f} ms')
+                      f'  {1e3 * row["push_time"]:6.1f} ms')
     if args.plot:
         print(f'wrote {args.plot}', file=sys.stderr)
     return 0
@@ -110,17 +110,17 @@ def cmd_curves(args) -> int:
         plots.plot_curves(results, args.plot)
         print(f'wrote {args.plot}', file=sys.stderr)
     if args.json:
-        _print_json([{'mu_c': r.params.mu_c, 't_takeoff': r.t_takeoff, 'v0': r.v0,
+        _print_json([{'mu_c': r.params.mu_c, 'push_time': r.push_time, 'v0': r.v0,
                       **{k: getattr(r.curves, k).tolist()
                          for k in ('t', 'theta', 'h', 'hdot', 'hddot', 'F_N', 'F_y')}}
                      for r in results])
     else:
         for r in results:
-            print(f'mu_c = {r.params.mu_c:.5g} N m: t_takeoff {1e3 * r.t_takeoff:.1f} ms, '
+            print(f'mu_c = {r.params.mu_c:.5g} N m: push_time {1e3 * r.push_time:.1f} ms, '
                   f'v0 {r.v0:.4f} m/s, h\' max {r.curves.hdot.max():.4f} m/s')
         if len(results) == 2:
             print(f'take-off time difference damped - undamped: '
-                  f'{1e3 * (results[0].t_takeoff - results[1].t_takeoff):.1f} ms')
+                  f'{1e3 * (results[0].push_time - results[1].push_time):.1f} ms')
     return 0
 
 
@@ -131,7 +131,7 @@ def cmd_fit_friction(args) -> int:
     if args.json:
         _print_json({
             'flight_time': s.mean.flight_time, 'mu_c': s.mean.mu_c, 'v0': s.mean.v0,
-            'efficiency': s.mean.efficiency, 't_takeoff': s.mean.t_takeoff,
+            'efficiency': s.mean.efficiency, 'push_time': s.mean.push_time,
             'n': len(s.fits), 'flight_time_std': s.flight_time_std, 'mu_c_std': s.mu_c_std,
             'efficiency_std': s.efficiency_std, 'excluded': list(s.excluded),
             'reachable': list(s.reachable), 'mechanics': args.mechanics,
@@ -139,7 +139,7 @@ def cmd_fit_friction(args) -> int:
         return 0
     m = s.mean
     print(f'flight time {1e3 * m.flight_time:.1f} ms -> mu_c = {m.mu_c:.5g} N m '
-          f'(v0 {m.v0:.4f} m/s, efficiency {100 * m.efficiency:.2f} %, t_takeoff {1e3 * m.t_takeoff:.1f} ms)')
+          f'(v0 {m.v0:.4f} m/s, efficiency {100 * m.efficiency:.2f} %, push_time {1e3 * m.push_time:.1f} ms)')
     if len(s.fits) > 1:
         print(f'{len(s.fits) + len(s.excluded)} flight times ({len(s.fits)} fitted), spread {1e3 * s.flight_time_std:.1f} ms -> '
               f'mu_c spread {s.mu_c_std:.3g} N m, efficiency spread {100 * s.efficiency_std:.2f} pp')

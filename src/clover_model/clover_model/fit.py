@@ -23,7 +23,7 @@ class FrictionFit:
     mu_c: float         # N m
     v0: float           # m/s
     efficiency: float   # fraction
-    t_takeoff: float    # s
+    push_time: float    # s
 
 
 @dataclass(frozen=True)
@@ -79,7 +79,7 @@ def fit_friction(params: Params, flight_time: float, mechanics: str = 'paper',
         raise FitError(f'flight time {flight_time:g} s is not reachable: with enough friction to '
                        'shorten the flight that much the linkage stalls before take-off')
     return FrictionFit(flight_time=flight_time, mu_c=mu, v0=result.v0,
-                       efficiency=result.efficiency, t_takeoff=result.t_takeoff)
+                       efficiency=result.efficiency, push_time=result.push_time)
 
 
 def reachable_flight_times(params: Params, mechanics: str = 'paper') -> tuple[float, float]:

@@ -18,7 +18,7 @@ T_MAX = 5.0  # s; a decompression lasting longer than this is treated as stalled
 
 @dataclass(frozen=True, eq=False)
 class JumpCurves:
-    """Decompression kinematics sampled on 0..t_takeoff, plus the dense solution for any t."""
+    """Decompression kinematics sampled on 0..push_time, plus the dense solution for any t."""
 
     t: np.ndarray          # s
     theta: np.ndarray      # rad
@@ -33,13 +33,13 @@ class JumpCurves:
     _sol: object = field(default=None, repr=False)
 
     @property
-    def t_takeoff(self) -> float:
+    def push_time(self) -> float:
         """End of the decompression phase [s]."""
         return float(self.t[-1])
 
     def state(self, t):
-        """(theta, theta') at time(s) t in [0, t_takeoff], from the dense ODE solution."""
-        t = np.clip(np.asarray(t, dtype=float), 0.0, self.t_takeoff)
+        """(theta, theta') at time(s) t in [0, push_time], from the dense ODE solution."""
+        t = np.clip(np.asarray(t, dtype=float), 0.0, self.push_time)
         y = self._sol(t)
         return y[0], y[1]
 
@@ -58,7 +58,7 @@ class JumpCurves:
         return dynamics.h_dot(self.params, th, w)
 
     def hddot_at(self, t):
-        """h''(t) at arbitrary t in [0, t_takeoff] [m/s^2]."""
+        """h''(t) at arbitrary t in [0, push_time] [m/s^2]."""
         th, w = self.state(t)
         return dynamics.h_ddot(self.params, th, w, self.theta_ddot_at(t))
 
@@ -74,7 +74,7 @@ class JumpResult:
     E_P: float            # J, energy stored in one band at theta0 (eq. eq_potential)
     E_K: float            # J, m_T v0^2 / 2 (eq. eq_kineticenergy)
     efficiency: float     # E_K / E_P, fraction 0..1 (eq. eq_efficiency)
-    t_takeoff: float      # s, release to F_N = 0
+    push_time: float      # s, release to F_N = 0
     theta_takeoff: float  # rad
     hdot_takeoff: float   # m/s, h'(t_off) before the momentum is shared with m1
     v0: float             # m/s, take-off velocity of the whole dyad (eq. eq_consmom)
@@ -103,7 +103,7 @@ class JumpResult:
     def summary(self) -> dict:
         """The scalar results as a JSON-ready dict (SI units, efficiency as a fraction)."""
         return {
-            'E_P': self.E_P, 't_takeoff': self.t_takeoff, 'v0': self.v0, 'E_K': self.E_K,
+            'E_P': self.E_P, 'push_time': self.push_time, 'v0': self.v0, 'E_K': self.E_K,
             'efficiency': self.efficiency, 'flight_time': self.flight_time, 'apex': self.apex,
             'theta_takeoff': self.theta_takeoff, 'hdot_takeoff': self.hdot_takeoff,
             'mass': self.mass, 'mechanics': self.mechanics, 'per': 'dyad',
@@ -184,7 +184,7 @@ def simulate_jump(params: Params, mechanics: str = 'paper', *, samples: int = 40
         F_y=dynamics.thrust(params, th, mechanics), params=params, mechanics=mechanics,
         _sol=sol.sol)
     return JumpResult(
-        E_P=E_P, E_K=E_K, efficiency=E_K / E_P, t_takeoff=t_off, theta_takeoff=th_off,
+        E_P=E_P, E_K=E_K, efficiency=E_K / E_P, push_time=t_off, theta_takeoff=th_off,
         hdot_takeoff=hdot_off, v0=v0, flight_time=2.0 * v0 / g, apex=v0 * v0 / (2.0 * g),
         mass=m_T, mechanics=mechanics, params=params, curves=curves)
 

@@ -256,7 +256,7 @@ class Evaluation:
     v0: float
     E_P: float
     E_K: float
-    t_takeoff: float
+    push_time: float
     theta_takeoff: float
     error: str | None
 
@@ -274,7 +274,7 @@ def evaluate(problem: Problem, params: Params, damped: bool | None = None) -> Ev
     except ModelError as exc:
         nan = math.nan
         return Evaluation(params, nan, nan, nan, nan, nan, nan, nan, str(exc))
-    return Evaluation(params, r.efficiency, r.apex, r.v0, r.E_P, r.E_K, r.t_takeoff,
+    return Evaluation(params, r.efficiency, r.apex, r.v0, r.E_P, r.E_K, r.push_time,
                       r.theta_takeoff, None)
 
 
@@ -310,7 +310,7 @@ class Optimum:
             def f(x):
                 return None if not math.isfinite(x) else float(x)
             return {'efficiency': f(e.efficiency), 'apex': f(e.apex), 'v0': f(e.v0),
-                    'E_P': f(e.E_P), 'E_K': f(e.E_K), 't_takeoff': f(e.t_takeoff),
+                    'E_P': f(e.E_P), 'E_K': f(e.E_K), 'push_time': f(e.push_time),
                     'theta_takeoff': f(e.theta_takeoff), 'error': e.error}
         pb = self.problem
         return {

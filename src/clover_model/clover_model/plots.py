@@ -91,7 +91,7 @@ def plot_curves(results: Sequence[JumpResult], path: str | Path) -> Path:
         axes[3].plot(c.t, c.F_N, label=f'$F_N$, {label}')
         axes[3].plot(c.t, c.F_y, '--', label=f'$F_y$, {label}')
         for ax in axes:
-            ax.axvline(r.t_takeoff, lw=0.6, color='0.6')
+            ax.axvline(r.push_time, lw=0.6, color='0.6')
     axes[0].set_ylabel('$h$ [m]')
     axes[1].set_ylabel('$\\dot h$ [m/s]')
     axes[2].set_ylabel('$\\ddot h$ [m/s$^2$]')
@@ -100,7 +100,7 @@ def plot_curves(results: Sequence[JumpResult], path: str | Path) -> Path:
     for ax in axes:
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
-    axes[0].set_xlim(0, max(r.t_takeoff for r in results) * 1.6)
+    axes[0].set_xlim(0, max(r.push_time for r in results) * 1.6)
     return _save(fig, path)
 
 

@@ -22,7 +22,7 @@ class SweepResult:
     values: np.ndarray
     efficiency: np.ndarray
     v0: np.ndarray
-    t_takeoff: np.ndarray
+    push_time: np.ndarray
     errors: tuple[str | None, ...]  # the reason for each NaN, None where it jumped
 
     def to_dict(self) -> dict:
@@ -30,8 +30,8 @@ class SweepResult:
         def f(x):
             return None if not np.isfinite(x) else float(x)
         return {'name': self.name, 'rows': [
-            {'value': float(v), 'efficiency': f(e), 'v0': f(s), 't_takeoff': f(t), 'error': err}
-            for v, e, s, t, err in zip(self.values, self.efficiency, self.v0, self.t_takeoff,
+            {'value': float(v), 'efficiency': f(e), 'v0': f(s), 'push_time': f(t), 'error': err}
+            for v, e, s, t, err in zip(self.values, self.efficiency, self.v0, self.push_time,
                                        self.errors)]}
 
 
@@ -47,13 +47,13 @@ def sweep(params: Params, name: str, values: Sequence[float], mechanics: str = '
     for i, v in enumerate(vals):
         try:
             r = simulate_jump(params.replace(**{name: float(v)}), mechanics, samples=2)
-            eta[i], v0[i], toff[i] = r.efficiency, r.v0, r.t_takeoff
+            eta[i], v0[i], toff[i] = r.efficiency, r.v0, r.push_time
             errors.append(None)
         except ModelError as exc:
             errors.append(str(exc))
         if progress is not None:
             progress(i + 1, n)
-    return SweepResult(name=name, values=vals, efficiency=eta, v0=v0, t_takeoff=toff,
+    return SweepResult(name=name, values=vals, efficiency=eta, v0=v0, push_time=toff,
                        errors=tuple(errors))
 
 

@@ -12,7 +12,7 @@ import argparse
 import math
 from dataclasses import MISSING, dataclass, field, fields
 
-from .errors import CloverError
+from .errors import CloverError, InputError
 
 
 @dataclass(frozen=True)
@@ -99,7 +99,7 @@ def check(obj, error: type[CloverError]) -> None:
             raise error(f'parameter {name!r} = {value!r} is out of range '
                         f'{_num(s.range[0])}..{_num(s.range[1])} ({s.description})')
         if s.choices is not None and value not in s.choices:
-            raise error(f'parameter {name!r} = {value!r} is not one of {", ".join(map(str, s.choices))}')
+            raise error(f'parameter {name!r} = {value!r} is not one of {", ".join(map(_num, s.choices))}')
 
 
 def flag(name: str) -> str:
@@ -108,8 +108,9 @@ def flag(name: str) -> str:
 
 
 class _Renamed(argparse.Action):
+    """An old flag: noted, and refused by `from_namespace` in one line (argparse's errors print usage)."""
     def __call__(self, parser, namespace, values, option_string=None):
-        parser.error(renamed_reason(self.dest, self.const, flag=True))
+        namespace.renamed_flags = [*getattr(namespace, 'renamed_flags', []), (self.dest, self.const)]
 
 
 def add_arguments(parser, cls, group=None) -> None:
@@ -124,17 +125,20 @@ def add_arguments(parser, cls, group=None) -> None:
         elif s.kind is tuple:
             kw.update(action='append', default=list(default), metavar=s.metavar or 'VALUE')
         else:
+            # choices and ranges are the dataclass's checks (one line), not argparse's (usage + line)
             kw.update(type=s.kind, default=default, metavar=s.metavar or name.upper())
-            if s.choices:
-                kw.update(choices=s.choices)
         target.add_argument(flag(name), **kw)
     for old, new in renamed(cls).items():
         parser.add_argument(flag(old), dest=old, action=_Renamed, const=new, nargs='?',
-                            help=argparse.SUPPRESS)
+                            default=argparse.SUPPRESS, help=argparse.SUPPRESS)
 
 
 def from_namespace(cls, ns, **extra):
-    """The config from parsed options (lists become tuples); `extra` fills fields without options."""
+    """The config from parsed options (lists become tuples); `extra` fills fields without options.
+
+    Raises InputError for an old flag, naming the new one."""
+    for old, new in getattr(ns, 'renamed_flags', []):
+        raise InputError(renamed_reason(old, new, flag=True))
     values = {}
     for name, (s, default) in settings(cls).items():
         v = getattr(ns, name, default)

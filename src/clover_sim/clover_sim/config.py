@@ -25,8 +25,8 @@ class SimConfig:
                                  unset='', metavar='FILE')
     set: tuple = setting((), 'override one model parameter, NAME=VALUE (repeatable)', kind=tuple,
                          metavar='NAME=VALUE')
-    imu_rate: float = setting(150.0, 'IMU output rate before any STREAM command [Hz]', range=(1.0, 1000.0),
-                              metavar='HZ')
+    imu_rate: int = setting(150, 'IMU output rate before any STREAM command [Hz] (integer, as STREAM)',
+                            range=(1, 1000), metavar='HZ')
     accel_range_g: float = setting(4.0, 'accelerometer full scale [g]', range=(2.0, 16.0),
                                    choices=(2.0, 4.0, 8.0, 16.0), metavar='G')
     accel_noise: float = setting(0.08, 'accelerometer white-noise standard deviation per axis [m/s^2]',

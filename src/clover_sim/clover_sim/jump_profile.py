@@ -28,7 +28,7 @@ class JumpProfile:
     mechanics: str
     contact: MechConfig
     theta_standing: float     # rad, standing (docked) leg angle
-    t_takeoff: float          # s after release: F_N = 0
+    push_time: float          # s, release to take-off (F_N = 0): the model's push_time
     t_landing: float          # s after release: the foot's first ground contact
     v0: float                 # m/s, centre-of-mass take-off velocity
     hdot_takeoff: float       # m/s, plate velocity at F_N = 0
@@ -44,7 +44,7 @@ class JumpProfile:
     @property
     def flight_time(self) -> float:
         """Take-off (foot leaves) to landing (foot's first contact) [s]."""
-        return self.t_landing - self.t_takeoff
+        return self.t_landing - self.push_time
 
     @property
     def duration(self) -> float:
@@ -57,7 +57,7 @@ class JumpProfile:
 
     def summary(self) -> dict:
         """Scalar figures of the jump (SI units; unsuffixed energies per dyad, `_robot` whole robot)."""
-        return {'t_takeoff': self.t_takeoff, 'flight_time': self.flight_time, 'v0': self.v0,
+        return {'push_time': self.push_time, 'flight_time': self.flight_time, 'v0': self.v0,
                 'apex': self.apex, 'E_K': self.E_K, 'E_P': self.E_P, 'E_K_robot': self.E_K_robot,
                 'E_P_robot': self.E_P_robot, 'efficiency': self.efficiency, 'mass_robot': self.mass_robot}
 
@@ -84,7 +84,7 @@ def build_profile(params: Params, mechanics: str = 'paper',
     mech = build_mechanics(r, params, contact)
     return JumpProfile(
         params=params, mechanics=mechanics, contact=contact,
-        theta_standing=standing(params, mechanics), t_takeoff=float(mech.t_takeoff),
+        theta_standing=standing(params, mechanics), push_time=float(mech.t_takeoff),
         t_landing=float(mech.t_landing), v0=float(r.v0), hdot_takeoff=float(r.hdot_takeoff),
         apex=float(r.apex), E_P=float(r.E_P), E_K=float(r.E_K),
         E_P_robot=float(r.E_P_robot), E_K_robot=float(r.E_K_robot), efficiency=float(r.efficiency),

@@ -162,7 +162,7 @@ def build_mechanics(result, params, cfg: MechConfig = MechConfig()) -> MechJump:
     m1 = m_T - M_b
     mu = M_b * m1 / m_T                                         # reduced mass of foot/body
     curves = result.curves
-    t_off = float(result.t_takeoff)
+    t_off = float(result.push_time)
     u0 = float(result.hdot_takeoff)                             # relative speed at take-off
     v0 = float(result.v0)
     # free extension to the stopper at full extension, internal force m1 g (take-off value)

@@ -66,7 +66,7 @@ class Plant:
         """The latch opens at t: start a jump with the model's profile."""
         self.stop_wind(t)
         p = self.profile
-        jump = JumpTimes(index=len(self.jumps) + 1, t_release=t, t_takeoff=t + p.t_takeoff,
+        jump = JumpTimes(index=len(self.jumps) + 1, t_release=t, t_takeoff=t + p.push_time,
                          t_landing=t + p.t_landing, theta_release=self.theta0, profile=p)
         self.jumps.append(jump)
         self.docked = False

@@ -65,7 +65,7 @@ def build(args, on_truth=None, log=None):
         raise SimInputError(f'speed {speed:g} must be > 0')
     params = jump_profile.load(args.params, _overrides(args.set))
     profile = jump_profile.build_profile(params)
-    imu = ImuConfig(imu_rate=args.imu_rate, accel_range_g=args.accel_range_g,
+    imu = ImuConfig(imu_rate=float(args.imu_rate), accel_range_g=args.accel_range_g,
                     accel_noise=args.accel_noise, gyro_noise=args.gyro_noise)
     if getattr(args, 'firmware', None):
         return _build_firmware(args, speed, profile, imu, on_truth, log)
