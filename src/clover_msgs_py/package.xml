@@ -12,6 +12,7 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <!-- no rosdep key for mcap itself: the mcap-ros2-support pip rule brings mcap, lz4, zstandard -->
   <exec_depend>mcap-ros2-support</exec_depend>
