@@ -293,9 +293,9 @@ def generate(seed: int, *, jumps: int = 3, handling: int = 2, handling_only_s: f
         t_rel = b.t - k0 / FS
         f = mj.force[k0::SUB]
         b.add(f)
-        truths.append(TrueJump(t_release=t_rel, t_takeoff=t_rel + mj.t_takeoff,
+        truths.append(TrueJump(t_release=t_rel, t_takeoff=t_rel + mj.push_time,
                                t_landing=t_rel + mj.t_landing,
-                               flight_time=mj.t_landing - mj.t_takeoff, v0=mj.v0,
+                               flight_time=mj.t_landing - mj.push_time, v0=mj.v0,
                                efficiency=float(r.efficiency), mech=mech_cfg, mu_c=mu_c))
         b.handle('lift')                         # redock
         b.rest(rng.uniform(0.5, 1.5))

@@ -84,7 +84,7 @@ def build_profile(params: Params, mechanics: str = 'paper',
     mech = build_mechanics(r, params, contact)
     return JumpProfile(
         params=params, mechanics=mechanics, contact=contact,
-        theta_standing=standing(params, mechanics), push_time=float(mech.t_takeoff),
+        theta_standing=standing(params, mechanics), push_time=float(mech.push_time),
         t_landing=float(mech.t_landing), v0=float(r.v0), hdot_takeoff=float(r.hdot_takeoff),
         apex=float(r.apex), E_P=float(r.E_P), E_K=float(r.E_K),
         E_P_robot=float(r.E_P_robot), E_K_robot=float(r.E_K_robot), efficiency=float(r.efficiency),

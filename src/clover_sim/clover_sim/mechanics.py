@@ -87,7 +87,7 @@ class MechConfig:
 @dataclass(frozen=True, eq=False)
 class MechJump:
     """One jump's true kinematics: specific force of the plate (body frame) from the release."""
-    t_takeoff: float          # s after release: F_N = 0, the foot leaves the ground
+    push_time: float          # s, release to take-off: F_N = 0, the foot leaves the ground
     t_landing: float          # s after release: the foot's first ground contact
     t_stopper: float          # s after release: leg-stopper contact starts
     v0: float                 # m/s, centre-of-mass take-off velocity (paper eq_consmom)
@@ -252,5 +252,5 @@ def build_mechanics(result, params, cfg: MechConfig = MechConfig()) -> MechJump:
     foot = np.where(t < t_off, 0.0, v0 * tau - 0.5 * g * tau * tau
                     - M_b / m_T * np.minimum(u0 * tau - 0.5 * a_rel * tau * tau, travel))
     foot = np.where(t >= t_land, 0.0, np.maximum(foot, 0.0))
-    return MechJump(t_takeoff=t_off, t_landing=t_land, t_stopper=t_stop, v0=v0,
+    return MechJump(push_time=t_off, t_landing=t_land, t_stopper=t_stop, v0=v0,
                     v_impact=v_imp, contacts=tuple(contacts), g=g, force=force, foot_z=foot)
