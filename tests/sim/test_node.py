@@ -83,3 +83,12 @@ def test_bad_parameters_stop_the_node_with_one_line(params, reason):
                        stdin=subprocess.DEVNULL)
     assert p.returncode == 2 and reason in p.stderr, p.stderr
     assert 'Traceback' not in p.stderr
+
+
+def test_an_old_name_in_a_parameters_file_is_refused(tmp_path):
+    """A YAML written for the old vocabulary stops the node naming the new name (no silent fallback)."""
+    yaml = tmp_path / 'old.yaml'
+    yaml.write_text('/**/clover_sim:\n  ros__parameters:\n    accel_range: 8.0\n')
+    p = subprocess.run(NODE + ['--ros-args', '--params-file', str(yaml)], capture_output=True, text=True,
+                       timeout=30, stdin=subprocess.DEVNULL)
+    assert p.returncode == 2 and "parameter 'accel_range' was renamed: use 'accel_range_g'" in p.stderr, p.stderr
