@@ -72,3 +72,23 @@ def test_truth_topic_and_redock(node_proc):
         node.destroy_node()
     finally:
         rclpy.shutdown()
+
+
+@pytest.mark.parametrize('params,reason', [
+    (['-p', 'rate:=100.0'], "parameter 'rate' was renamed: use 'imu_rate'"),        # old name: refused
+    (['-p', 'imu_rate:=5000'], 'imu_rate'),                                         # out of range
+    (['-p', 'link:=/tmp/clover-x', '-p', 'socket:=0'], 'link and socket exclude each other')])
+def test_bad_parameters_stop_the_node_with_one_line(params, reason):
+    p = subprocess.run(NODE + ['--ros-args', *params], capture_output=True, text=True, timeout=30,
+                       stdin=subprocess.DEVNULL)
+    assert p.returncode == 2 and reason in p.stderr, p.stderr
+    assert 'Traceback' not in p.stderr
+
+
+def test_an_old_name_in_a_parameters_file_is_refused(tmp_path):
+    """A YAML written for the old vocabulary stops the node naming the new name (no silent fallback)."""
+    yaml = tmp_path / 'old.yaml'
+    yaml.write_text('/**/clover_sim:\n  ros__parameters:\n    accel_range: 8.0\n')
+    p = subprocess.run(NODE + ['--ros-args', '--params-file', str(yaml)], capture_output=True, text=True,
+                       timeout=30, stdin=subprocess.DEVNULL)
+    assert p.returncode == 2 and "parameter 'accel_range' was renamed: use 'accel_range_g'" in p.stderr, p.stderr
