@@ -62,6 +62,7 @@ class AnalysisNode(Node):
             successful=False, reason='clover_analysis reads its parameters at start only: restart it'))
         self.params = load_params(params_file or None)
         self.detector = StreamingDetector(RobotFigures.from_params(self.params), self.config)
+        self.detector.warm_up()
         self.pub_events = self.create_publisher(TimeReference, names.JUMP_EVENTS, qos.EVENTS)
         self.pub_report = self.create_publisher(DiagnosticStatus, names.JUMP_REPORT, qos.EVENTS)
         self.pub_eff = self.create_publisher(Float64, names.JUMP_EFFICIENCY, qos.EVENTS)

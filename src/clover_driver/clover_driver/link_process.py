@@ -41,6 +41,7 @@ from .session import (CommandDone, HelloOut, ImuOut, LinkOut, LinkState, LinkSta
                       StatusOut)
 
 SNAPSHOT_EVERY = 0.25        # s between diagnostics snapshots from the child
+IMU_BATCH = 0.02             # s an IMU sample may wait in the child for others to go with it
 IMU_TAG = 'i'                # (IMU_TAG, stamp_ns, ImuSample field values): an ImuOut on the pipe
 
 
@@ -56,26 +57,40 @@ def _child_main(fd: int) -> None:
     last_snap = [0.0]
     outbox = _Outbox(fd)
 
+    pending: list = []          # events not yet posted, in order
+    since = [0.0]               # when the oldest pending IMU sample came
+    sink_lock = threading.Lock()
+
     def sink(events: list) -> None:
-        batch = []
-        for ev in events:
-            if isinstance(ev, CommandDone):
-                token = ev.pending.token
-                if isinstance(token, int):
-                    err = ev.pending.error
-                    batch.append(('done', token, ev.pending.result,
-                                None if err is None else (type(err).__name__, str(err))))
-            elif type(ev) is ImuOut:
-                # 150 Hz: plain values pickle in a tenth of the dataclasses' time (measured)
-                batch.append((IMU_TAG, ev.stamp_ns, tuple(ev.sample.__dict__.values())))
-            else:
-                batch.append(ev)
-        now = time.monotonic()
-        if any(isinstance(ev, LinkOut) for ev in batch) or now - last_snap[0] > SNAPSHOT_EVERY:
-            last_snap[0] = now
-            batch.append(('snap', {**link.snapshot(), 'priority': priority}))
-        if batch:
-            post(batch)
+        # called on every pass of the I/O loop (at least every MAX_WAIT = 20 ms). IMU samples wait
+        # up to IMU_BATCH before they go, so that the node wakes for a few at a time (fewer
+        # wakeups in the node and its subscribers); anything else goes at once, with them
+        with sink_lock:    # the I/O thread, and the main thread submitting a command
+            now = time.monotonic()
+            urgent = False
+            for ev in events:
+                if type(ev) is ImuOut:
+                    if not pending:
+                        since[0] = now
+                    # 150 Hz: plain values pickle in a tenth of the dataclasses' time (measured)
+                    pending.append((IMU_TAG, ev.stamp_ns, tuple(ev.sample.__dict__.values())))
+                    continue
+                urgent = True
+                if isinstance(ev, CommandDone):
+                    token = ev.pending.token
+                    if isinstance(token, int):
+                        err = ev.pending.error
+                        pending.append(('done', token, ev.pending.result,
+                                        None if err is None else (type(err).__name__, str(err))))
+                else:
+                    pending.append(ev)
+            snap = any(isinstance(ev, LinkOut) for ev in events) or now - last_snap[0] > SNAPSHOT_EVERY
+            if snap:
+                last_snap[0] = now
+                pending.append(('snap', {**link.snapshot(), 'priority': priority}))
+            if pending and (urgent or snap or now - since[0] >= IMU_BATCH):
+                post(pending[:])
+                pending.clear()
 
     post = outbox.post
     link = RobotLink(config, None, sink=sink)
@@ -99,7 +114,7 @@ def _child_main(fd: int) -> None:
                 break
     finally:
         link.stop(stop_reel=stop_reel)
-        post([('snap', {**link.snapshot(), 'priority': priority}), ('stopped',)])
+        post(pending + [('snap', {**link.snapshot(), 'priority': priority}), ('stopped',)])
         outbox.close(timeout=5.0)
         try:
             conn.close()

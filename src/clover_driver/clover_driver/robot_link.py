@@ -294,8 +294,7 @@ class RobotLink:
             for ev in events:
                 if isinstance(ev, CommandDone) and isinstance(ev.pending.token, threading.Event):
                     ev.pending.token.set()
-            if events:
-                self._sink(events)
+            self._sink(events)     # also with none: the sink may have its own deadlines
             return
         for ev in events:
             if isinstance(ev, CommandDone):

@@ -20,8 +20,7 @@ from clover_msgs_py.contract.readiness import ReadinessReporter
 from clover_msgs_py.contract.stopping import spin_until, stop_on_signals
 from clover_msgs_py.errors import CloverError
 
-from . import sim_cli
-from .config import SimConfig
+from .config import SimConfig, namespace
 from .errors import SimInputError
 from .serve_process import ServeProcess
 from .truth import EXTRA_KEYS, JumpTruth
@@ -34,7 +33,7 @@ class SimNode(Node):
         super().__init__(names.SIM_NODE, namespace=names.NAMESPACE)
         # one parameter per SimConfig setting, with its descriptor (the `clover sim` options' names)
         self.config = declare(self, SimConfig, SimInputError)
-        args = sim_cli.namespace(self.config)
+        args = namespace(self.config)
         self.truth_pub = self.create_publisher(DiagnosticStatus, names.SIM_TRUTH, qos.EVENTS)
         self.server = ServeProcess(args, on_truth=self._publish_truth,
                                    log=lambda text: self.get_logger().info(text))

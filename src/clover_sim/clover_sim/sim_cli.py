@@ -10,7 +10,7 @@ from clover_model import parse_assignment
 from clover_msgs_py import settings
 from clover_msgs_py.cli import run_alone
 
-from .config import SimConfig
+from .config import SimConfig, namespace  # noqa: F401 - namespace: the node's way in, kept here too
 from .errors import SimInputError
 from .faults import FaultConfig
 from .firmware import FirmwareConfig
@@ -28,13 +28,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f'run faster than real time (x{FAST_SPEED:g}, or --speed)')
     p.add_argument('--duration', metavar='S', type=float, help='stop after S s of simulation time')
     p.add_argument('--exit-on-stdin-eof', action='store_true', help=argparse.SUPPRESS)
-
-
-def namespace(config: SimConfig, fast: bool = False, duration=None, exit_on_stdin_eof: bool = False):
-    """The options `build` takes, from a SimConfig (the node's way in)."""
-    values = {name: getattr(config, name) for name in settings.settings(SimConfig)}
-    values['set'] = list(values['set'])
-    return argparse.Namespace(**values, fast=fast, duration=duration, exit_on_stdin_eof=exit_on_stdin_eof)
 
 
 def register(subparsers) -> None:
