@@ -19,6 +19,7 @@
     reconnect_max: 5.0
     wind_speed: 0.5             # fraction of full reel speed
     wind_max_duration: 20.0     # s
+    imu_batch: 0.02             # s: IMU to the node ~3 samples at a time (CPU; adds <= 20 ms latency)
     clock_asymmetry: 0.0        # s: known (down - up) minimum delay difference of the link
 /**/clover_analysis:
   ros__parameters:

@@ -19,6 +19,7 @@
     orientation_noise: 0.02     # rad
     wind_speed: 1.0             # the virtual reel: full speed winds in ~1.4 s
     wind_max_duration: 20.0
+    imu_batch: 0.02             # s: IMU to the node ~3 samples at a time (CPU; adds <= 20 ms latency)
 /**/clover_analysis:
   ros__parameters:
     params_file: ''

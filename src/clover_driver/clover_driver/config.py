@@ -39,6 +39,10 @@ class DriverConfig:
     clock_asymmetry: float = setting(0.0, 'known (down - up) minimum-delay difference of the link [s]',
                                      range=(-1.0, 1.0))
     diagnostics_rate: float = setting(1.0, '/diagnostics publishing rate [Hz], (0, 50]', range=(0.0, 50.0))
+    imu_batch: float = setting(0.0, 'longest an IMU sample waits in the link process for others to go '
+                               'to the node with it [s]: 0 = each at once (lowest latency); the shipped '
+                               'configs say 0.02 (fewer wakeups in the node and its subscribers)',
+                               range=(0.0, 0.1))
 
     # old names: refused with the new one (docs/architecture.md, Vocabulary)
     RENAMED = {'linear_acceleration_stddev': 'accel_noise', 'angular_velocity_stddev': 'gyro_noise',

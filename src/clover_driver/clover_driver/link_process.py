@@ -41,7 +41,6 @@ from .session import (CommandDone, HelloOut, ImuOut, LinkOut, LinkState, LinkSta
                       StatusOut)
 
 SNAPSHOT_EVERY = 0.25        # s between diagnostics snapshots from the child
-IMU_BATCH = 0.02             # s an IMU sample may wait in the child for others to go with it
 IMU_TAG = 'i'                # (IMU_TAG, stamp_ns, ImuSample field values): an ImuOut on the pipe
 
 
@@ -60,10 +59,11 @@ def _child_main(fd: int) -> None:
     pending: list = []          # events not yet posted, in order
     since = [0.0]               # when the oldest pending IMU sample came
     sink_lock = threading.Lock()
+    batch = config.imu_batch     # s (DriverConfig.imu_batch)
 
     def sink(events: list) -> None:
         # called on every pass of the I/O loop (at least every MAX_WAIT = 20 ms). IMU samples wait
-        # up to IMU_BATCH before they go, so that the node wakes for a few at a time (fewer
+        # up to config.imu_batch before they go, so that the node wakes for a few at a time (fewer
         # wakeups in the node and its subscribers); anything else goes at once, with them
         with sink_lock:    # the I/O thread, and the main thread submitting a command
             now = time.monotonic()
@@ -88,7 +88,7 @@ def _child_main(fd: int) -> None:
             if snap:
                 last_snap[0] = now
                 pending.append(('snap', {**link.snapshot(), 'priority': priority}))
-            if pending and (urgent or snap or now - since[0] >= IMU_BATCH):
+            if pending and (urgent or snap or now - since[0] >= batch):
                 post(pending[:])
                 pending.clear()
 
