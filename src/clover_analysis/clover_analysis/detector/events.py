@@ -86,7 +86,8 @@ def takeoff_template(figures, u: float, limit: float, cutoff_hz: float, top: flo
     contact + STOPPER_MARGIN); beyond tau_b the stopper's unknown stiffness decides.
     """
     top = CLIP * limit if top is None else top
-    key = (id(figures), round(u, 3), limit, cutoff_hz, top)
+    u = round(u, 3)     # the template is a function of its cache key alone, whoever asks first
+    key = (id(figures), u, limit, cutoff_hz, top)
     hit = _templates.get(key)
     if hit is not None and hit[0] is figures:
         return hit[1]
