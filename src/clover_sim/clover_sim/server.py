@@ -220,6 +220,7 @@ class SimServer:
         self.epoch_time_ns = time.time_ns() - int((time.monotonic() - t0) * 1e9)
         self.write_truth()
         self._truth_written = time.monotonic()
+        readable = True
         try:
             while not self._stop:
                 wall = time.monotonic()
@@ -228,7 +229,8 @@ class SimServer:
                 if duration is not None and t >= duration:
                     break
                 out = self._link_events(t)
-                data = self.transport.read()
+                data = self.transport.read() if readable else b''
+                readable = True
                 if data:
                     data = self.rx_inj.damage(data) if self.rx_inj.active else data
                     self.rx_delivery.push(data, t)
@@ -269,12 +271,15 @@ class SimServer:
                 if self.faults.latency == 0 and not self.faults.burst:
                     due = min(due, self.fw.next_due())
                 timeout = max(0.0, min(MAX_SLEEP, (due - (time.monotonic() - t0) * speed) / speed))
-                fds = [self.transport.fileno()] if self.transport.fileno() >= 0 else []
+                tfd = self.transport.fileno()
+                fds = [tfd] if tfd >= 0 else []
                 if self._stdin_open:
                     fds.append(0)
                 if timeout > 0:
                     r, _, _ = select.select(fds, [], [], timeout)
                     if 0 in r:
                         self._read_stdin()
+                    # a pass woken by its own deadline skips the read (EAGAIN, once per IMU frame)
+                    readable = tfd < 0 or tfd in r
         finally:
             self.write_truth()
