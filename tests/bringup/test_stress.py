@@ -11,10 +11,11 @@ import json
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
-from clover_msgs_py.bag import read_messages
+from clover_msgs_py.bag import read_messages, recording_file
 
 from ..ros_harness import CLI, ros_domain, ros_env
 
@@ -54,11 +55,13 @@ def test_demo_five_times_under_two_cpu_hogs(tmp_path, cpu_hogs):
         assert len(doc['offline']) == 1, f'run {i}: offline re-analysis found {len(doc["offline"])} jumps'
         # the recording is finalised (summary + footer: read_messages reads it by the summary)
         # and holds the whole jump in imu/data_raw
-        with open(doc['recording'], 'rb') as f:
+        rec = recording_file(doc['recording'])          # the .mcap inside the bag directory
+        assert (Path(doc['recording']) / 'metadata.yaml').is_file(), f'run {i}: no rosbag2 metadata.yaml'
+        with open(rec, 'rb') as f:
             f.seek(-len(MCAP_MAGIC), 2)
             assert f.read() == MCAP_MAGIC, f'run {i}: recording does not end in the MCAP footer magic'
-        assert re.search(r'\[record\] recorded .*mcap', up_log) and '[up] record stopped (status 0)' in up_log
-        n_imu = sum(1 for _ in read_messages(doc['recording'], ['/clover/imu/data_raw']))
+        assert re.search(r'\[record\] recorded ', up_log) and '[up] record stopped (status 0)' in up_log
+        n_imu = sum(1 for _ in read_messages(rec, ['/clover/imu/data_raw']))
         assert n_imu > 150 * 2, f'run {i}: only {n_imu} IMU samples recorded'
         m = re.search(r'heartbeat intervals seen by the robot: n (\d+), p50 ([\d.]+) ms, p99 ([\d.]+) ms, '
                       r'max ([\d.]+) ms.*as sent: p99 [\d.]+ ms, max ([\d.]+) ms', up_log)
