@@ -25,6 +25,7 @@ FAST = frozenset((
     'model/test_model.py', 'model/test_params.py',
     'sim/test_firmware.py', 'sim/test_faults.py',
     'driver/test_session.py', 'driver/test_clock.py', 'driver/test_version.py', 'driver/test_health.py',
+    'driver/test_ping.py', 'driver/test_link_outbox.py',
     'analysis/test_segments.py', 'bringup/test_launch_file.py',
 ))
 PROCESS_DIRS = ('bringup/', 'faults/', 'conformance/', 'firmware/')

@@ -36,7 +36,7 @@ from clover_msgs_py.sched import lock_memory, raise_priority
 
 from .config import DriverConfig
 from .errors import CommandTimeout, LinkDown
-from .robot_link import LinkListener, RobotLink, deliver
+from .robot_link import LinkListener, RobotLink, deliver, ping_until
 from .session import (CommandDone, HelloOut, ImuOut, LinkOut, LinkState, LinkStats,
                       StatusOut)
 
@@ -291,11 +291,10 @@ class LinkProcess:
         waiter = (threading.Event(), [None])
         with self._lock:
             self._hello_waiters.append(waiter)
-        t0 = time.monotonic()
-        self._send(('ping',))
-        if not waiter[0].wait(timeout) or waiter[1][0] is None:
+        t_sent = ping_until(waiter[0], lambda: self._send(('ping',)), timeout, self.config.retransmit_interval)
+        if waiter[1][0] is None:
             raise CommandTimeout('no HELLO_REPLY in time')
-        return waiter[1][0], time.monotonic() - t0
+        return waiter[1][0], time.monotonic() - t_sent
 
     def _send(self, item) -> None:
         with self._send_lock:

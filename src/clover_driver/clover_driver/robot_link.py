@@ -60,6 +60,21 @@ def deliver(listener: LinkListener, ev) -> None:
         listener.on_link(ev.state, ev.reason)
 
 
+def ping_until(replied: threading.Event, send: Callable[[], None], timeout: float, resend: float) -> float:
+    """Send a HELLO every `resend` s until `replied` is set (a lossy link loses replies, as it
+    loses ACKs: commands are retransmitted too); the time of the last send, from which the
+    round trip is counted (HELLO_REPLY carries no nonce: after a lost reply it is the last
+    HELLO's). CommandTimeout after `timeout` s."""
+    deadline = time.monotonic() + timeout
+    while True:
+        t_sent = time.monotonic()
+        send()
+        if replied.wait(max(0.0, min(resend, deadline - t_sent))):
+            return t_sent
+        if time.monotonic() >= deadline:
+            raise CommandTimeout('no HELLO_REPLY in time')
+
+
 class RobotLink:
     """The connection to one robot on one pyserial URL; start() once, stop() at the end."""
 
@@ -174,15 +189,17 @@ class RobotLink:
         if self.state not in (LinkState.UP, LinkState.VERSION_MISMATCH):
             raise LinkDown(f'link is {self.state.value}')
         waiter = threading.Event()
-        t0 = time.monotonic()
         with self._waiters_lock:
             self._hello_waiters.append(waiter)
-        with self._lock:
-            self.session.ping()
-            self._flush_locked()
-        if not waiter.wait(timeout) or self.robot is None:
+
+        def send() -> None:
+            with self._lock:
+                self.session.ping()
+                self._flush_locked()
+        t_sent = ping_until(waiter, send, timeout, self.config.retransmit_interval)
+        if self.robot is None:
             raise CommandTimeout('no HELLO_REPLY in time')
-        return self.robot, time.monotonic() - t0
+        return self.robot, time.monotonic() - t_sent
 
     # ---- the I/O thread: port, session, timers; nothing else ----------------------------
 
