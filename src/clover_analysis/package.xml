@@ -19,7 +19,8 @@
   <exec_depend>python3-scipy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>python3-hypothesis</test_depend>
+  <!-- the virtual robot as a test peer: synthesized sessions and randomised handling -->
+  <test_depend>clover_sim</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

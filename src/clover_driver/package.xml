@@ -17,7 +17,8 @@
   <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
-  <test_depend>python3-hypothesis</test_depend>
+  <!-- the virtual robot as a test peer: the link session and version handshake against its firmware -->
+  <test_depend>clover_sim</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

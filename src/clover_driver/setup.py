@@ -12,6 +12,7 @@ setup(
         ('share/' + PACKAGE, ['package.xml']),
     ],
     install_requires=['setuptools'],
+    extras_require={'test': ['pytest']},     # colcon test: run test/ with pytest
     zip_safe=True,
     maintainer='CLOVER lab',
     maintainer_email='clover-lab@example.org',

@@ -15,6 +15,7 @@ setup(
         ('share/' + PACKAGE + '/config', sorted(glob('config/*.yaml'))),
     ],
     install_requires=['setuptools'],
+    extras_require={'test': ['pytest']},     # colcon test: run test/ with pytest
     zip_safe=True,
     maintainer='CLOVER lab',
     maintainer_email='clover-lab@example.org',

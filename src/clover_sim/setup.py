@@ -13,6 +13,7 @@ setup(
     ],
     package_data={'clover_sim.avr': ['shim.c']},
     install_requires=['setuptools'],
+    extras_require={'test': ['pytest']},     # colcon test: run test/ with pytest
     zip_safe=True,
     maintainer='CLOVER lab',
     maintainer_email='clover-lab@example.org',

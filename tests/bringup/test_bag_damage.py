@@ -2,7 +2,7 @@
 
 One recording per module: `clover up --sim --record` + `clover jump` (the issue's 110 KB case).
 Copies of it are cut, bit-flipped and zeroed; mcap's own reader on the intact file is the oracle
-(tests/msgs/bag_damage.py). Then the CLIs on damaged copies: `clover analyze` still finds the jump
+(src/clover_msgs_py/test/bag_damage.py). Then the CLIs on damaged copies: `clover analyze` still finds the jump
 in a file cut at 95 %, nothing ends in a traceback, `clover replay` exits 3 (partial), and
 `clover bag recover` writes a file that rosbags and mcap-ros2-support open.
 """
@@ -14,7 +14,7 @@ import re
 
 import pytest
 
-from tests.msgs.bag_damage import flip, is_subsequence, layout, read_all, zero
+from bag_damage import flip, is_subsequence, layout, read_all, zero
 from tests.ros_harness import CLI, NodeProcess, clover, ros_domain, ros_env, wait_until
 
 PARTIAL = 3

@@ -1,4 +1,5 @@
-"""A ROS engineer's workspace: src/ built by colcon, sourced, and the stack run from it.
+"""A ROS engineer's workspace: src/ built by colcon, sourced, and the stack run from it; `colcon
+test` runs the packages' own tests (src/<package>/test).
 
 The colcon venv (scripts/setup-colcon-venv, cached under .venv/colcon) has the same pinned ROS
 wheels as .venv but none of the CLOVER packages: everything the stack needs (code, configs,
@@ -7,8 +8,10 @@ needs the package index (~40 s from pip's cache); later runs reuse the venv. Bui
 """
 import json
 import os
+import re
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -19,12 +22,17 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope='module')
-def workspace(tmp_path_factory) -> Path:
-    """A colcon workspace with a copy of src/, built (plain install, no symlinks)."""
+def colcon() -> Path:
+    """The colcon of .venv/colcon (scripts/setup-colcon-venv)."""
     r = subprocess.run([str(ROOT / 'scripts' / 'setup-colcon-venv')], capture_output=True, text=True,
                        timeout=600)
     assert r.returncode == 0, 'scripts/setup-colcon-venv failed (needs the package index once):\n' + r.stderr
-    colcon = Path(r.stdout.strip().splitlines()[-1]) / 'bin' / 'colcon'
+    return Path(r.stdout.strip().splitlines()[-1]) / 'bin' / 'colcon'
+
+
+@pytest.fixture(scope='module')
+def workspace(tmp_path_factory, colcon) -> Path:
+    """A colcon workspace with a copy of src/, built (plain install, no symlinks)."""
     ws = tmp_path_factory.mktemp('ws')
     shutil.copytree(ROOT / 'src', ws / 'src',
                     ignore=shutil.ignore_patterns('build', '*.egg-info', '__pycache__'))
@@ -95,3 +103,34 @@ def test_up_and_jump_from_the_sourced_workspace(workspace, tmp_path):
         assert 0.5 < report['flight_time'] < 0.7 and 0 < report['efficiency'] < 1, report
     assert stack.proc.returncode == 0, stack.output()[-3000:]
     assert list(tmp_path.glob('clover-*/metadata.yaml')), 'no recording from the workspace recorder'
+
+
+def test_colcon_test_runs_the_packages_own_tests(workspace, colcon):
+    """`colcon test` runs each package's src/<package>/test with pytest (here the two pure packages:
+    the others need processes and ROS graphs, which the suite runs itself), and `colcon
+    test-result` counts them: as many as pytest collects there, none failed."""
+    packages = ('clover_msgs_py', 'clover_model')
+    env = _clean_env(ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST', MPLBACKEND='Agg')
+    t = subprocess.run([str(colcon), 'test', '--packages-select', *packages, '--event-handlers',
+                        'console_direct-', '--return-code-on-test-failure'], cwd=workspace, env=env,
+                       capture_output=True, text=True, timeout=900)
+    assert t.returncode == 0, t.stdout[-4000:] + t.stderr[-3000:]
+    r = subprocess.run([str(colcon), 'test-result', '--test-result-base', 'build', '--verbose'],
+                       cwd=workspace, env=env, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-2000:]
+    m = re.search(r'Summary: (\d+) tests, (\d+) errors, (\d+) failures, (\d+) skipped', r.stdout)
+    assert m, r.stdout[-2000:]
+    tests, errors, failures, _ = map(int, m.groups())
+    expected = sum(_collected(workspace / 'src' / p) for p in packages)
+    assert (tests, errors, failures) == (expected, 0, 0), r.stdout[-3000:]
+    for p in packages:
+        assert (workspace / 'build' / p / 'pytest.xml').is_file(), p
+
+
+def _collected(package: Path) -> int:
+    """How many tests pytest (of the project venv) collects in a package's folder."""
+    c = subprocess.run([sys.executable, '-m', 'pytest', '--collect-only', '-q', '-p', 'no:cacheprovider'],
+                       cwd=package, capture_output=True, text=True, timeout=120)
+    m = re.search(r'(\d+) tests? collected', c.stdout)
+    assert c.returncode == 0 and m, c.stdout[-2000:] + c.stderr[-2000:]
+    return int(m.group(1))

@@ -14,7 +14,7 @@ from clover_bringup.session_state import (Attempt, SessionState, SessionStateErr
 from clover_bringup.session_stats import bootstrap_mean_interval, estimate, fit_mu_c_interval
 from clover_msgs_py.contract.report import JumpReport
 
-from ..analysis.synth import arrays, session, write_mcap
+from synth import arrays, session, write_mcap
 
 
 def _report(flags=(), flight=0.59):

@@ -6,7 +6,7 @@ rclpy publishes `bytes` as an already serialized message. Filling an Imu object 
 rclpy convert it costs ~40 us per publish (measured); one struct.pack of the same fields ~2 us.
 The bytes are what rclpy's serialize_message gives for ImuConverter's messages (zeros in the
 alignment padding, which rclpy leaves uninitialised)
-(tests/msgs/test_imu_cdr.py), so subscribers, the recorder and its files see no difference.
+(src/clover_msgs_py/test/test_imu_cdr.py), so subscribers, the recorder and its files see no difference.
 
 Layout (XCDR1, little endian): encapsulation 00 01 00 00, header (stamp sec int32, nanosec
 uint32, frame_id: uint32 length with the NUL, bytes, NUL), padding to 8, then 37 doubles:

@@ -21,7 +21,7 @@ from clover_analysis.detector import RobotFigures, analyze_arrays
 from clover_sim import jump_profile
 from clover_sim import soundtrack as S
 
-from .synth import arrays, session, truth_times, write_mcap
+from synth import arrays, session, truth_times, write_mcap
 
 CLOVER = Path(sys.prefix) / 'bin' / 'clover'
 MATCH = 0.02  # s: a detected jump belongs to the true one whose take-off is this close

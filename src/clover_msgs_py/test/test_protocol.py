@@ -11,7 +11,7 @@ from clover_msgs_py.protocol import (FRAMING_V1, FRAMING_V2, MESSAGE_TYPES, PROT
 from clover_msgs_py.protocol.cobs import cobs_decode, cobs_encode
 from clover_msgs_py.protocol.codec import MAX_ENCODED_LEN, crc16, crc32_iso_hdlc
 
-from .strategies import any_message, message_of
+from strategies import any_message, message_of
 
 
 def test_crc_check_values():

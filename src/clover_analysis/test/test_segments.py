@@ -6,8 +6,8 @@ import numpy as np
 from clover_msgs_py.contract.report import FLAG_INCOMPLETE
 from clover_analysis.detector import RobotFigures, StreamingDetector, analyze_arrays, analyze_samples
 
-from .disturbances import handling
-from .synth import arrays, session, truth_times
+from disturbances import handling
+from synth import arrays, session, truth_times
 
 FIG = RobotFigures.load()
 

@@ -1,7 +1,7 @@
 """A damaged recording loses only what is damaged (deterministic writer, no ROS processes).
 
 Files come from BagWriter (many small chunks, each compression); the oracle is mcap's own reader
-on the intact file (tests/msgs/bag_damage.py). Real recordings of a jump are damaged the same way
+on the intact file (src/clover_msgs_py/test/bag_damage.py). Real recordings of a jump are damaged the same way
 in tests/bringup/test_bag_damage.py.
 """
 import os
@@ -15,8 +15,8 @@ from clover_msgs_py.bag import (BagError, BagPartialError, BagWriter, check, ite
                                 list_topics, read_messages)
 from clover_msgs_py.bag_recover import recover
 
-from .bag_damage import flip, is_subsequence, layout, read_all, zero
-from .test_bag import TOPICS, _messages
+from bag_damage import flip, is_subsequence, layout, read_all, zero
+from test_bag import TOPICS, _messages
 
 
 def _write(path, compression):

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from clover_msgs_py.protocol import (Ack, Deframer, Event, Heartbeat, ImuAux, ImuSample, ReelWind,
                                      Status, encode)
 
-from .strategies import any_message
+from strategies import any_message
 
 DAMAGES = ('flip', 'drop', 'dup', 'truncate', 'garbage', 'none')
 

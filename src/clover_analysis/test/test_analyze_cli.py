@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from .synth import arrays, session, truth_times, write_mcap
+from synth import arrays, session, truth_times, write_mcap
 
 
 def _clover(*args):

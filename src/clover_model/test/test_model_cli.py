@@ -1,17 +1,17 @@
-"""`clover model ...` run as a subprocess of the venv's installed `clover`."""
+"""`clover model ...` as a subprocess: the model's own command (`python -m clover_model.cli`, the same
+parser `clover model` loads), so that the test needs no package above the model."""
 import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
-CLOVER = Path(sys.prefix) / 'bin' / 'clover'
+MODEL = [sys.executable, '-m', 'clover_model.cli']
 
 
 def run(*args, ok=True):
-    proc = subprocess.run([str(CLOVER), 'model', *args], capture_output=True, text=True,
+    proc = subprocess.run([*MODEL, *args], capture_output=True, text=True,
                           timeout=120, env=os.environ | {'MPLBACKEND': 'Agg'})
     assert 'Traceback' not in proc.stderr, proc.stderr
     if ok:

@@ -3,7 +3,6 @@ import json
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,7 +10,7 @@ import pytest
 import clover_model as M
 from clover_model import optimize as O
 
-CLOVER = Path(sys.prefix) / 'bin' / 'clover'
+MODEL = [sys.executable, '-m', 'clover_model.cli']     # `clover model`, without the CLI above
 BASE = M.load_params()
 
 
@@ -130,7 +129,7 @@ def test_bad_bounds(bad):
 
 
 def run(*args, ok=True):
-    proc = subprocess.run([str(CLOVER), 'model', 'optimize', *args], capture_output=True, text=True,
+    proc = subprocess.run([*MODEL, 'optimize', *args], capture_output=True, text=True,
                           timeout=120, env=os.environ | {'MPLBACKEND': 'Agg'})
     assert 'Traceback' not in proc.stderr, proc.stderr
     if ok:
@@ -145,7 +144,7 @@ def test_cli_json_plot_and_params(tmp_path):
     assert png.stat().st_size > 10_000
     assert out['mechanics'] == 'exact' and 'latch' in out['active']
     assert out['baseline']['efficiency'] is None  # the demonstrator does not release (exact)
-    jump = subprocess.run([str(CLOVER), 'model', 'jump', '--params', str(yml), '--set', 'mu_c=0',
+    jump = subprocess.run([*MODEL, 'jump', '--params', str(yml), '--set', 'mu_c=0',
                            '--mechanics', 'exact', '--json'], capture_output=True, text=True,
                           timeout=60)
     assert jump.returncode == 0, jump.stderr
@@ -164,11 +163,3 @@ def test_cli_bad_input_exits_2(args):
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.strip() and len(proc.stderr.strip().splitlines()) <= 3
 
-
-def test_sim_builds_a_jump_profile_from_the_optimum(tmp_path, paper_opt):
-    """The written file drives the virtual robot (the sim's one adapter to the model)."""
-    from clover_sim import jump_profile
-    path = tmp_path / 'opt.yaml'
-    path.write_text(O.params_yaml(paper_opt))
-    prof = jump_profile.build_profile(jump_profile.load(str(path), {}))
-    assert prof.efficiency == pytest.approx(paper_opt.damped.efficiency, rel=1e-6)

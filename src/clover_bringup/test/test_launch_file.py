@@ -18,8 +18,8 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-LAUNCH_FILE = ROOT / 'src' / 'clover_bringup' / 'launch' / 'clover.launch.py'
+PACKAGE = Path(__file__).resolve().parents[1]           # src/clover_bringup
+LAUNCH_FILE = PACKAGE / 'launch' / 'clover.launch.py'
 
 
 # decided once, before any stand-in is put in sys.modules
@@ -130,7 +130,7 @@ def test_real_launch_accepts_the_nodes(launch_module):
 
 
 def test_setup_installs_the_launch_file():
-    setup = (ROOT / 'src' / 'clover_bringup' / 'setup.py').read_text()
+    setup = (PACKAGE / 'setup.py').read_text()
     assert "('share/' + PACKAGE + '/launch', sorted(glob('launch/*.launch.py')))" in setup
     installed = Path(sys.prefix) / 'share' / 'clover_bringup' / 'launch' / 'clover.launch.py'
     assert installed.is_file() and installed.read_text() == LAUNCH_FILE.read_text()

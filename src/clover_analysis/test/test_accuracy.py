@@ -4,7 +4,7 @@ import pytest
 
 from clover_analysis.detector import RobotFigures, analyze_arrays
 
-from .synth import arrays, session, truth_times
+from synth import arrays, session, truth_times
 
 FIG = RobotFigures.load()
 
