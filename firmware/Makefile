@@ -54,11 +54,11 @@ all: $(BUILD)/clover.hex size
 
 $(BUILD)/app/%.o: src/%.cpp src/*.h Makefile | $(BUILD)/app
 	$(CXX) $(CXXFLAGS) -c $< -o $@
-$(BUILD)/core/%.o: %.c | $(BUILD)/core
+$(BUILD)/core/%.o: %.c Makefile | $(BUILD)/core
 	$(CC) $(CFLAGS) -w -c $< -o $@
-$(BUILD)/core/%.o: %.cpp | $(BUILD)/core
+$(BUILD)/core/%.o: %.cpp Makefile | $(BUILD)/core
 	$(CXX) $(CXXFLAGS) -w -c $< -o $@
-$(BUILD)/core/%.S.o: %.S | $(BUILD)/core
+$(BUILD)/core/%.S.o: %.S Makefile | $(BUILD)/core
 	$(CC) $(DEFS) $(INC) -x assembler-with-cpp -c $< -o $@
 $(BUILD)/app $(BUILD)/core:
 	mkdir -p $@

@@ -3,7 +3,9 @@
 // One cooperative main loop, no RTOS: UART bytes -> deframer -> command handler; the BNO055 is
 // sampled on a drift-free grid at the IMU rate (the jump detector needs it even when nothing
 // streams); events are sent 3 times (0, 20, 60 ms); the 300 ms watchdog and the e-stop are
-// latched here, on the robot, so a dead PC or link can never leave the reel running.
+// latched here, on the robot, so a dead PC or link can never leave the reel running. Nothing in
+// a loop pass waits: a reply the UART ring cannot take waits in a backlog, and the slow 10 Hz
+// work is not started when it would run into the next IMU sample.
 // Reference behaviour: src/clover_sim/clover_sim/firmware.py (the virtual robot).
 #include <Arduino.h>
 #include <avr/sleep.h>
@@ -30,11 +32,21 @@ const uint32_t TAKEOFF_TIMEOUT_US = 1000000UL, FLIGHT_TIMEOUT_US = 5000000UL;
 const uint32_t REDOCK_DEBOUNCE_US = 50000UL;
 const uint8_t LOOP_PIN_MASK = _BV(4);        // PB4 = D12: high while the main loop works (bench, scope)
 const uint32_t SLEEP_MIN_US = 1500;          // CLOVER_IDLE_SLEEP: sleep only if the next sample is further off
+const uint32_t SLOW_WORK_US = 2000;          // a slow tick (battery ADC, IMU_AUX burst, STATUS) takes ~1.3 ms
+const uint8_t TX_RESERVE = 24;               // UART ring bytes a periodic frame leaves free for a reply
+const uint8_t BACKLOG_SIZE = 128;            // replies waiting for room in the UART ring
+const uint32_t FRAME_WORK_US = 1200;         // handling a frame: 0.5-0.7 ms for a HEARTBEAT (simavr), 2 replies for some
+const uint32_t PENDING_MAX_US = 3000;        // a frame waits at most this for an IMU sample to pass
 
 // ---- state -----------------------------------------------------------------------------------
 Deframer rx;
+RxFrame pending_frame;                        // a received frame held back for an IMU sample
+uint32_t pending_t_us = 0;
+bool pending = false;
 uint8_t tx_seq = 0;
 uint32_t tx_overflows = 0;
+uint8_t backlog[BACKLOG_SIZE];
+uint8_t backlog_len = 0;
 uint32_t boot_id = 1;
 uint8_t state = S_BOOT, faults = 0;
 bool clearable = false, version_ok = true;
@@ -72,8 +84,22 @@ uint8_t dedup_count = 0, dedup_head = 0;
 
 // ---- transmit --------------------------------------------------------------------------------
 
-// Frame and send; a periodic frame that does not fit the UART buffer is dropped and counted
-// (its sequence number is used, so the PC sees the gap); any other frame waits for room.
+// Move waiting replies into the UART ring as far as it has room (never blocks).
+void flush_backlog() {
+  if (!backlog_len) return;
+  int room = Serial.availableForWrite();
+  uint8_t n = room < backlog_len ? (uint8_t)room : backlog_len;
+  if (!n) return;
+  Serial.write(backlog, n);
+  backlog_len -= n;
+  memmove(backlog, backlog + n, backlog_len);
+}
+
+// Frame and send without waiting for the UART: into its ring if it fits, else into the backlog
+// behind what waits there (order kept), else dropped and counted in tx_overflows (its sequence
+// number is used, so the PC sees the gap; the PC retransmits commands and pings, events go out
+// 3 times). A periodic frame (IMU, IMU_AUX, STATUS) leaves TX_RESERVE bytes free in both for
+// replies, so a reply is never dropped while periodic frames fill the buffers.
 void send(uint8_t type, const uint8_t *payload, uint8_t len, bool periodic = false,
           uint8_t framing = NATIVE_FRAMING) {
   uint8_t body[MAX_BODY], enc[MAX_ENCODED + 1];
@@ -90,8 +116,17 @@ void send(uint8_t type, const uint8_t *payload, uint8_t len, bool periodic = fal
   }
   uint8_t m = cobs_encode(body, n, enc);
   enc[m++] = 0;
-  if (periodic && Serial.availableForWrite() < m) { tx_overflows++; return; }
-  Serial.write(enc, m);
+  flush_backlog();
+  uint8_t reserve = periodic ? TX_RESERVE : 0;
+  if (!backlog_len && Serial.availableForWrite() >= m + reserve) {
+    Serial.write(enc, m);
+  } else if (backlog_len + m + reserve <= BACKLOG_SIZE) {
+    memcpy(backlog + backlog_len, enc, m);
+    backlog_len += m;
+    flush_backlog();
+  } else {
+    tx_overflows++;
+  }
 }
 
 void send_ack(uint8_t type, uint16_t cmd_id, uint8_t result) {
@@ -193,6 +228,8 @@ void imu_grid(uint32_t now) {
   next_imu_us = now + (imu_period_q8 >> 8);
   imu_frac = 0;
 }
+
+bool imu_due_within(uint32_t now, uint32_t us) { return (int32_t)(next_imu_us - now) < (int32_t)us; }
 
 void imu_advance(uint32_t now) {
   uint16_t frac = (uint16_t)imu_frac + (imu_period_q8 & 0xFF);
@@ -528,9 +565,20 @@ void idle(uint32_t now) {
 
 void loop() {
   PORTB |= LOOP_PIN_MASK;
-  RxFrame frame;
-  while (Serial.available() > 0) {
-    if (rx.feed((uint8_t)Serial.read(), frame)) handle(frame, micros());
+  // A frame that completes when an IMU sample is due within FRAME_WORK_US waits (its arrival
+  // time kept, bytes behind it stay in the UART's ring) until the sample is taken, at most
+  // PENDING_MAX_US, so handling a frame never moves a sample off its grid. ESTOP never waits.
+  if (pending && (!imu_due_within(micros(), FRAME_WORK_US)
+                  || micros() - pending_t_us >= PENDING_MAX_US)) {
+    pending = false;
+    handle(pending_frame, pending_t_us);
+  }
+  while (!pending && Serial.available() > 0) {
+    if (rx.feed((uint8_t)Serial.read(), pending_frame)) {
+      pending_t_us = micros();
+      if (pending_frame.type != MT_ESTOP && imu_due_within(pending_t_us, FRAME_WORK_US)) pending = true;
+      else handle(pending_frame, pending_t_us);
+    }
   }
   uint32_t now = micros();
   check_latch(now);
@@ -540,10 +588,16 @@ void loop() {
     sample_imu(now);
   }
   now = micros();
-  if ((int32_t)(now - next_slow_us) >= 0) {
-    next_slow_us = now + SLOW_PERIOD_US;
+  // The slow tick waits (up to half its period) for a gap of SLOW_WORK_US before the next IMU
+  // sample, so it never delays one: it runs right after a sample. Its grid is drift-free.
+  int32_t slow_late = (int32_t)(now - next_slow_us);
+  if (slow_late >= 0 && ((int32_t)(next_imu_us - now) >= (int32_t)SLOW_WORK_US
+                         || slow_late >= (int32_t)(SLOW_PERIOD_US / 2))) {
+    next_slow_us += SLOW_PERIOD_US;
+    if ((int32_t)(now - next_slow_us) >= 0) next_slow_us = now + SLOW_PERIOD_US;   // fell behind
     slow_tick(now);
   }
+  flush_backlog();
   send_due_events(micros());
   digitalWrite(PIN_LED, state == S_FAULT || (state == S_WINDING && (now >> 17) & 1));
   PORTB &= ~LOOP_PIN_MASK;

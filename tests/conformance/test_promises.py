@@ -367,6 +367,44 @@ def _wait_count(link, name, n, since, timeout=30.0):
     return link.frames(name, since)
 
 
+def _grid_error_us(imu: list, period_us: float) -> float:
+    """The largest |interval - period| between consecutive IMU stamps (MCU clock, us); a
+    missing sample counts as one period off."""
+    t = [r.f['t_us'] for r in imu]
+    return max((abs((b - a) % (1 << 32) - period_us) for a, b in zip(t, t[1:])), default=0.0)
+
+
+def test_sampling_grid_holds_beside_slow_work_and_reply_bursts(robot):
+    """Nothing the robot does between samples moves one off its grid: the 10 Hz slow work
+    (battery, IMU_AUX, STATUS) at every phase against the IMU grid, and bursts of replies
+    larger than the UART's buffer (6 TIME_ECHOs at once, ~150 bytes, beside the stream)."""
+    link = robot.link
+    stream(link, 150, 7)
+    period = 1e6 / 150
+    worst, echoes = 0.0, 0
+    for i in range(12):
+        # SET_PARAM IMU_RATE_HZ starts a new IMU grid at the command's arrival: a new phase
+        # against the slow work's grid, which the command leaves alone.
+        ack = link.command('SET_PARAM', P['IMU_RATE_HZ'], 150.0)
+        mark = link.rx.index(ack) + 1                # every IMU frame after the ACK: new grid
+        imu = _wait_count(link, 'IMU', 40, mark)      # ~270 ms: 2-3 slow ticks at this phase
+        worst = max(worst, _grid_error_us(imu, period))
+        if i % 3 == 0:
+            sent = [time.monotonic_ns() + k for k in range(6)]
+            link.send_raw(b''.join(wire.build('HEARTBEAT', k, link.version, pc)
+                                   for k, pc in enumerate(sent)))
+            got = link.wait(lambda r: r.name == 'TIME_ECHO' and r.f['pc_time_ns'] == sent[-1],
+                            2.0, since=mark)
+            echoes += len([r for r in link.rx[mark:link.rx.index(got) + 1]
+                           if r.name == 'TIME_ECHO' and r.f['pc_time_ns'] in sent])
+            imu = _wait_count(link, 'IMU', 60, mark)
+            worst = max(worst, _grid_error_us(imu, period))
+    assert worst < 300, f'an IMU interval {worst:.0f} us off its period'   # p99 is ~30 us
+    assert echoes == 6 * 4                                              # every burst answered
+    st = link.status()
+    assert st['tx_overflows'] == 0                                      # and nothing dropped
+
+
 def test_stream_rate_and_timestamps(robot):
     link = robot.link
     mark = link.mark()

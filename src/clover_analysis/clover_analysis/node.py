@@ -76,7 +76,7 @@ class AnalysisNode(Node):
         self._events = 0
         self._rate_prev = (time.monotonic(), 0)
         self.bad_messages = 0
-        # raw: the three numbers it needs read from the CDR bytes (3 us, against 33 us for rclpy's
+        # raw: the three numbers it needs read from the CDR bytes (0.6 us, against 17-33 us for rclpy's
         # Imu object; contract.imu_cdr.read_imu)
         self._sub = sub = self.create_subscription(Imu, names.IMU_DATA_RAW, self._on_imu,
                                                    qos.SENSOR_SUB_LOSSLESS, raw=True)

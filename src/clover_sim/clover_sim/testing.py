@@ -158,12 +158,21 @@ class ProtocolClient:
                     return frame.message
         raise TimeoutError('no matching frame')
 
-    def hello(self, version: int = PROTOCOL_VERSION, timeout: float = 5.0) -> HelloReply:
-        """Handshake, repeated every 50 ms while the MCU is still booting (state BOOT)."""
+    def hello(self, version: int = PROTOCOL_VERSION, timeout: float = 5.0,
+              retransmit: float = 0.2) -> HelloReply:
+        """Handshake: HELLO again every `retransmit` s without a reply (bytes sent before a real
+        or simulated MCU's UART is enabled are lost) and every 50 ms while it is still booting
+        (state BOOT); TimeoutError after `timeout` s without a reply."""
         deadline = time.monotonic() + timeout
         while True:
             self.send(Hello(proto_version=version, nonce=int.from_bytes(os.urandom(4), 'little')))
-            reply = self.wait_for(lambda m: isinstance(m, HelloReply), timeout=timeout)
+            try:
+                reply = self.wait_for(lambda m: isinstance(m, HelloReply),
+                                      timeout=min(retransmit, max(deadline - time.monotonic(), 0.01)))
+            except TimeoutError:
+                if time.monotonic() >= deadline:
+                    raise TimeoutError(f'no HELLO_REPLY in {timeout} s') from None
+                continue
             if reply.state != RobotState.BOOT or time.monotonic() > deadline:
                 return reply
             time.sleep(0.05)

@@ -1,6 +1,7 @@
 """imu/data_raw and imu/data as serialized sensor_msgs/Imu (CDR bytes), for the 150 Hz path;
 and the reverse for the analysis node: stamp, frame id and acceleration read straight from the
-bytes (`read_imu`, 3 us against rclpy's 33 us deserialization into an Imu object, measured).
+bytes (`read_imu`, 0.55-0.59 us against rclpy's 17-33 us deserialization into an Imu object;
+50,000 messages, two runs).
 
 rclpy publishes `bytes` as an already serialized message. Filling an Imu object and letting
 rclpy convert it costs ~40 us per publish (measured); one struct.pack of the same fields ~2 us.
