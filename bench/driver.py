@@ -56,6 +56,8 @@ class Firehose:
         self._lock = threading.Lock()
         self._stop = False
         self.heartbeats: list[float] = []      # monotonic arrival time of each HEARTBEAT
+        self.heartbeats_sent: list[int] = []   # its pc_time_ns: when the driver sent it
+        self.link_up = threading.Event()       # a HEARTBEAT came: the driver's link is UP
         threading.Thread(target=self._serve, daemon=True).start()
 
     def _write(self, msg) -> None:
@@ -77,6 +79,8 @@ class Firehose:
                     self._write(HelloReply(PROTOCOL_VERSION, 1, 0, 0, 0xB0B, now_us, 1))
                 elif isinstance(m, Heartbeat):
                     self.heartbeats.append(time.monotonic())
+                    self.heartbeats_sent.append(m.pc_time_ns)
+                    self.link_up.set()
                     self._write(TimeEcho(m.pc_time_ns, now_us, now_us))
                 elif is_command(m):
                     self._write(Ack(int(m.TYPE), m.cmd_id, int(Result.OK)))
@@ -98,6 +102,11 @@ class Firehose:
         for k in range(n):
             self._write(self.imu(k))
         return t0
+
+    def wait_link(self, timeout: float = 30.0) -> None:
+        """Until the driver's link is UP (it heartbeats only after the handshake)."""
+        if not self.link_up.wait(timeout):
+            raise RuntimeError(f'no HEARTBEAT from the driver in {timeout:g} s')
 
     def close(self) -> None:
         self._stop = True
@@ -138,6 +147,28 @@ class Subscriber:
         self.proc.stdin.flush()
         return json.loads(self.proc.stdout.readline())
 
+    def wait_flowing(self, fh: Firehose, rate: float, timeout: float = 30.0) -> None:
+        """Stream at `rate` until a sample reaches this subscriber (driver and subscriber
+        matched, end to end), then forget what came."""
+        deadline = time.monotonic() + timeout
+        while not self.dump():
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'no imu/data_raw at the subscriber in {timeout:g} s')
+            fh.stream(rate, 0.1)
+
+    def collect(self, expected: int, quiet: float = 1.0) -> list[tuple[int, int]]:
+        """What came since the last dump, once `expected` samples are in, or once nothing new
+        came for `quiet` s (then some were lost)."""
+        got, last = [], time.monotonic()
+        while len(got) < expected and time.monotonic() - last < quiet:
+            new = self.dump()
+            if new:
+                got += new
+                last = time.monotonic()
+            else:
+                time.sleep(0.02)
+        return got
+
     def close(self) -> None:
         self.proc.kill()
         self.proc.wait()
@@ -163,7 +194,6 @@ def bare_throughput(n: int) -> float:
     fh = Firehose()
     proc = subprocess.Popen([sys.executable, '-c', BARE, fh.path, str(n)], stdout=subprocess.PIPE, text=True)
     assert proc.stdout.readline().strip() == 'ready'
-    time.sleep(0.2)
     t0 = fh.burst(n)
     t_end = float(proc.stdout.readline())
     proc.wait(10)
@@ -172,12 +202,14 @@ def bare_throughput(n: int) -> float:
 
 
 def heartbeat_gaps(fh: Firehose, seconds: float) -> dict:
-    """Stream IMU at 150 Hz for `seconds`; the HEARTBEAT intervals the peer saw meanwhile (ms)."""
+    """Stream IMU at 150 Hz for `seconds`; the HEARTBEAT intervals the peer saw meanwhile (ms),
+    and the largest interval between their send times (the driver's own share, `sent_max`)."""
     n0 = len(fh.heartbeats)
     fh.stream(150, seconds)
     gaps = np.diff(np.array(fh.heartbeats[n0:])) * 1e3
+    sent = np.diff(np.array(fh.heartbeats_sent[n0:], dtype=np.int64)) / 1e6
     return {'n': int(gaps.size), 'p50': float(np.percentile(gaps, 50)), 'p99': float(np.percentile(gaps, 99)),
-            'max': float(gaps.max())}
+            'max': float(gaps.max()), 'sent_max': float(sent.max())}
 
 
 def measure() -> dict:
@@ -187,12 +219,12 @@ def measure() -> dict:
     sub = Subscriber()
     offered = []
     try:
-        time.sleep(3.0)                           # handshake + discovery
+        fh.wait_link()
+        sub.wait_flowing(fh, 150)
         fh.stream(150, 2.0)                       # warm-up: clock sync converges on a pty in ~1 s
         sub.dump()
         fh.stream(150, 10.0)
-        time.sleep(0.5)
-        got = sub.dump()
+        got = sub.collect(1500)
         lat = np.array([r - s for r, s in got]) / 1e6
         print(f'latency at 150 Hz, serial write -> subscriber ({len(got)} samples): '
               f'p50 {np.percentile(lat, 50):.2f} ms, p99 {np.percentile(lat, 99):.2f} ms, '
@@ -207,14 +239,14 @@ def measure() -> dict:
                 h.wait()
         for name, hb in (('quiet', hb_quiet), ('two CPU hogs', hb_hogs)):
             print(f'heartbeat intervals at the robot, {name} ({hb["n"]}): p50 {hb["p50"]:.1f} ms, '
-                  f'p99 {hb["p99"]:.1f} ms, max {hb["max"]:.1f} ms (target max <= {HEARTBEAT_TARGET_MS:g} ms)')
+                  f'p99 {hb["p99"]:.1f} ms, max {hb["max"]:.1f} ms (target max <= {HEARTBEAT_TARGET_MS:g} ms); '
+                  f'as sent by the driver max {hb["sent_max"]:.1f} ms')
         sustained = 0
         for rate in RATES:                        # paced streams: the highest rate with no loss
             sub.dump()
             fh.stream(rate, SWEEP_SECONDS)
-            time.sleep(0.5)
-            n = len(sub.dump())
             sent = int(rate * SWEEP_SECONDS)
+            n = len(sub.collect(sent))
             offered.append((rate, n, sent))
             print(f'  offered {rate:5d} frames/s for {SWEEP_SECONDS:g} s: received {n}/{sent}')
             if n < sent:
@@ -245,8 +277,9 @@ def figures(r: dict) -> list:
         figure('driver: serial write -> subscriber latency at 150 Hz, p50 / p99',
                f'{r["lat_p50_ms"]:.2f} / {r["lat_p99_ms"]:.2f} ms', f'p99 <= {LATENCY_TARGET_MS:g} ms',
                r['lat_p99_ms'] <= LATENCY_TARGET_MS, r['lat_p99_ms']),
-        *[figure(f'driver: heartbeat interval at the robot, {name}: p50 / p99 / max',
-                 f'{hb["p50"]:.1f} / {hb["p99"]:.1f} / {hb["max"]:.1f} ms', f'max <= {HEARTBEAT_TARGET_MS:g} ms',
+        *[figure(f'driver: heartbeat interval at the robot, {name}: p50 / p99 / max (as sent max)',
+                 f'{hb["p50"]:.1f} / {hb["p99"]:.1f} / {hb["max"]:.1f} ms ({hb["sent_max"]:.1f} ms)',
+                 f'max <= {HEARTBEAT_TARGET_MS:g} ms',
                  hb['max'] <= HEARTBEAT_TARGET_MS, hb['max'])
           for name, hb in (('quiet', r['hb_quiet']), ('two CPU hogs', r['hb_hogs']))],
         figure('driver: highest paced IMU rate with no loss', f'{r["sustained_fps"]:,} frames/s',

@@ -112,7 +112,7 @@ def measure() -> dict:
         if missing:
             raise RuntimeError(f'children not found: {missing}')
         pids['supervisor (clover up)'] = up.pid
-        time.sleep(5.0)                          # handshake, discovery, stream at 150 Hz
+        time.sleep(5.0)                          # ready; keep start-up transients out of the window
         c0 = {r: cpu_seconds(p, r != 'supervisor (clover up)') for r, p in pids.items()}
         m0, w0 = machine_busy(), time.monotonic()
         time.sleep(min(5.0, window / 4))

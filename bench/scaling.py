@@ -58,15 +58,14 @@ def driver_vs_rate() -> list[dict]:
                                        '-p', f'port:={fh.path}', '-p', f'imu_rate:={rate}', '--log-level', 'error'],
                                       stdin=subprocess.DEVNULL)
             try:
-                time.sleep(3.0)                   # handshake + discovery
+                fh.wait_link()
+                sub.wait_flowing(fh, rate)
                 fh.stream(rate, 2.0)              # clock sync converges
-                time.sleep(0.3)
-                sub.dump()
+                sub.collect(int(rate * 2.0))
                 c0, s0, w0 = cpu_seconds(driver.pid), cpu_seconds(sub.proc.pid), time.monotonic()
                 fh.stream(rate, DRIVER_WINDOW_S)
                 c1, s1, w1 = cpu_seconds(driver.pid), cpu_seconds(sub.proc.pid), time.monotonic()
-                time.sleep(0.5)
-                got = sub.dump()
+                got = sub.collect(int(rate * DRIVER_WINDOW_S))
             finally:
                 driver.terminate()
                 try:

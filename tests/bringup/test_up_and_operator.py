@@ -96,6 +96,7 @@ def test_operator_errors_on_a_live_virtual_robot():
         r = clover(domain, 'redock')
         assert r.returncode == 1 and 'already docked' in r.stderr        # not LANDED: refused
         topics = clover(domain, 'topics', '--json')
+        assert 'incomplete' not in topics.stderr, topics.stderr   # every node of the stack shown
         assert '/clover/imu/data_raw' in json.loads(topics.stdout)
 
 

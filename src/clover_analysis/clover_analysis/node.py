@@ -135,7 +135,7 @@ class AnalysisNode(Node):
                   ('last_sample_age_s', 'never' if age is None else f'{age:.3f}'),
                   ('jumps', str(len(self.detector.reports))), ('events', str(self._events)),
                   ('detector', self.detector.state), ('bad_messages', str(self.bad_messages))]
-        status = DiagnosticStatus(level=bytes([level]), name=f'{self.get_namespace().strip("/")}/analysis',
+        status = DiagnosticStatus(level=bytes([level]), name=names.status_name('analysis', self.get_namespace()),
                                   message=message, hardware_id='none',
                                   values=[KeyValue(key=k, value=v) for k, v in values])
         msg = DiagnosticArray(status=[status])

@@ -74,6 +74,8 @@ def register(subparsers) -> None:
     p.set_defaults(func=_echo)
     p = subparsers.add_parser('topics', help='list topics and their types')
     _common(p)
+    p.add_argument('--timeout', type=float, default=10.0,
+                   help='s to wait for discovery to show every node and its topics (default 10)')
     p.set_defaults(func=_topics)
 
 
@@ -138,13 +140,8 @@ def _status(args) -> int:
         sessions = client.collect(DiagnosticStatus, names.JUMP_SESSION, qos.EVENTS)
         ready = client.collect(DiagnosticArray, names.READY, qos.READINESS_SUB)
 
-        def driver_status():
-            for arr in reversed(diags):
-                for st in arr.status:
-                    if st.name.endswith('/driver'):
-                        return st
-            return None
-        st = wait_for(driver_status, args.timeout)
+        driver = names.status_name('driver', args.namespace)
+        st = wait_for(lambda: names.newest_status(diags, driver), args.timeout)
         # the last report (transient local) comes once matched to the analysis node's publisher:
         # wait for that match (a loaded machine may take seconds) when an analysis node is
         # expected, then for its jump/session (latched, published from the node's start): when
@@ -235,8 +232,13 @@ def _echo(args) -> int:
 
 
 def _topics(args) -> int:
+    if not args.timeout > 0:
+        raise InputError('--timeout must be positive')
     with OperatorClient(args.namespace) as client:
-        types = client.topic_types()
+        types, complete = client.topic_types(args.timeout)
+    if not complete:
+        print(f'clover topics: discovery had not shown every node and its topics after '
+              f'{args.timeout:g} s; this list may be incomplete', file=sys.stderr)
     if args.json:
         print(json.dumps(types))
     else:

@@ -242,16 +242,17 @@ class OperatorClient:
             raise NotReady(f'not ready after {timeout:g} s: {last[0]}')
         return text
 
-    def topic_types(self, wait: float = 5.0) -> dict[str, list[str]]:
-        """{absolute topic name: [type names]} once discovery has resolved the nodes there are,
-        without the topics only this client uses (its own readiness probes).
+    def topic_types(self, wait: float = 10.0) -> tuple[dict[str, list[str]], bool]:
+        """({absolute topic name: [type names]}, complete) once discovery has resolved the nodes
+        there are, without the topics only this client uses (its own readiness probes).
 
         Resolved: at least one other node is in the graph and each one has its publishers listed
         (every rclpy node publishes at least rosout and parameter_events); each node publishing
         clover/readiness here was heard and the subscriptions it names there are listed (DDS
         announces a node's readers apart from its writers); when a `clover up` stack is in the
-        graph, also its latched clover/ready was heard and every node named there is among them.
-        After `wait` s: what is known by then."""
+        graph (its own node, or a node it started, says so), also its latched clover/ready was
+        heard and every node named there is among them.
+        After `wait` s: what is known by then, complete False."""
         from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 
         from clover_msgs_py.contract import qos
@@ -284,16 +285,18 @@ class OperatorClient:
                             return False
                 except Exception:   # noqa: BLE001 - the node left the graph meanwhile
                     return False
-            if stack_node in known:
-                if not ready_msgs:
+            # a `clover up` stack: its node, or one of the nodes it started (Readiness.stack), is
+            # known; nodes come one process (DDS participant) at a time, so wait for them all
+            if stack_node in known or any(heard[f].stack for f in known if f in heard):
+                if stack_node not in known or not ready_msgs:
                     return False
                 stack = {st.name for st in ready_msgs[-1].status if st.name != STACK_STATUS_NAME}
                 if not stack <= set(known):
                     return False
             return True
-        wait_for(resolved, wait)
-        return {topic: types for topic, types in self.node.get_topic_names_and_types()
-                if not self._only_mine(topic)}
+        complete = bool(wait_for(resolved, wait))
+        return ({topic: types for topic, types in self.node.get_topic_names_and_types()
+                 if not self._only_mine(topic)}, complete)
 
     def _only_mine(self, topic: str) -> bool:
         """True if every endpoint of `topic` in the graph belongs to this client's node."""

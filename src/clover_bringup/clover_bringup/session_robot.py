@@ -129,12 +129,11 @@ class SessionRobot:
 
     # ---- checks
     def driver_values(self, timeout: float = 5.0) -> dict[str, str]:
+        driver = names.status_name('driver', self.client.namespace)
+
         def latest():
-            for arr in reversed(self.diags):
-                for st in arr.status:
-                    if st.name.endswith('/driver'):
-                        return {kv.key: kv.value for kv in st.values}
-            return None
+            st = names.newest_status(self.diags, driver)
+            return None if st is None else {kv.key: kv.value for kv in st.values}
         values = wait_for(latest, timeout)
         if values is None:
             raise OperationError('no driver diagnostics (is `clover up` running in this ROS domain?)')

@@ -239,7 +239,7 @@ class DriverNode(Node):
             for line in digest:
                 self.get_logger().debug(line)
         health = link_health(self.link, rate)
-        status = DiagnosticStatus(level=bytes([health.level]), name=f'{self.get_namespace().strip("/")}/driver',
+        status = DiagnosticStatus(level=bytes([health.level]), name=names.status_name('driver', self.get_namespace()),
                                   message=health.message, hardware_id=robot_identity(self.link.robot),
                                   values=[KeyValue(key=k, value=v) for k, v in health.values])
         msg = DiagnosticArray(status=[status])

@@ -74,3 +74,18 @@ def test_names_are_relative_under_one_namespace():
     assert names.qualified(names.IMU_DATA_RAW) == '/clover/imu/data_raw'
     assert names.qualified(names.DIAGNOSTICS) == '/diagnostics'
     assert names.qualified(names.SRV_WIND, 'lab2/clover') == '/lab2/clover/wind'
+
+
+def test_status_names_keep_two_stacks_apart():
+    from diagnostic_msgs.msg import DiagnosticArray
+    assert names.status_name('driver') == 'clover/driver'
+    assert names.status_name('driver', '/lab2/clover') == 'lab2/clover/driver'
+    assert names.status_name('driver', '/') == 'driver'
+    ours, other = DiagnosticStatus(name='clover/driver', message='ours'), \
+        DiagnosticStatus(name='lab2/clover/driver', message='other')
+    arrays = [DiagnosticArray(status=[ours]), DiagnosticArray(status=[other])]   # other is newer
+    assert names.newest_status(arrays, names.status_name('driver')).message == 'ours'
+    assert names.newest_status(arrays, names.status_name('driver', 'lab2/clover')).message == 'other'
+    assert names.newest_status(arrays, names.status_name('analysis')) is None
+    arrays.append(DiagnosticArray(status=[DiagnosticStatus(name='clover/driver', message='newer')]))
+    assert names.newest_status(arrays, 'clover/driver').message == 'newer'

@@ -58,6 +58,21 @@ def event_source(kind_name: str) -> str:
     return kind_name.lower()
 
 
+def status_name(role: str, namespace: str = NAMESPACE) -> str:
+    """The DiagnosticStatus name a node publishes on the absolute /diagnostics ('clover/driver'):
+    its namespace and role, so the stacks of two namespaces in one domain stay apart."""
+    return '/'.join(part for part in (namespace.strip('/'), role) if part)
+
+
+def newest_status(arrays, name: str):
+    """The newest DiagnosticStatus called `name` in DiagnosticArrays oldest first, or None."""
+    for arr in reversed(arrays):
+        for st in arr.status:
+            if st.name == name:
+                return st
+    return None
+
+
 def qualified(name: str, namespace: str = NAMESPACE) -> str:
     """The absolute name of a relative topic/service name in `namespace`."""
     if name.startswith('/'):
