@@ -206,10 +206,12 @@ def heartbeat_gaps(fh: Firehose, seconds: float) -> dict:
     and the largest interval between their send times (the driver's own share, `sent_max`)."""
     n0 = len(fh.heartbeats)
     fh.stream(150, seconds)
-    gaps = np.diff(np.array(fh.heartbeats[n0:])) * 1e3
+    arrivals = np.array(fh.heartbeats[n0:])
+    gaps = np.diff(arrivals) * 1e3
     sent = np.diff(np.array(fh.heartbeats_sent[n0:], dtype=np.int64)) / 1e6
     return {'n': int(gaps.size), 'p50': float(np.percentile(gaps, 50)), 'p99': float(np.percentile(gaps, 99)),
-            'max': float(gaps.max()), 'sent_max': float(sent.max())}
+            'max': float(gaps.max()), 'sent_max': float(sent.max()),
+            'max_at_s': float(arrivals[int(gaps.argmax()) + 1] - arrivals[0])}   # when, in the window
 
 
 def measure() -> dict:
@@ -240,7 +242,8 @@ def measure() -> dict:
         for name, hb in (('quiet', hb_quiet), ('two CPU hogs', hb_hogs)):
             print(f'heartbeat intervals at the robot, {name} ({hb["n"]}): p50 {hb["p50"]:.1f} ms, '
                   f'p99 {hb["p99"]:.1f} ms, max {hb["max"]:.1f} ms (target max <= {HEARTBEAT_TARGET_MS:g} ms); '
-                  f'as sent by the driver max {hb["sent_max"]:.1f} ms')
+                  f'as sent by the driver max {hb["sent_max"]:.1f} ms; the longest ended {hb["max_at_s"]:.1f} s '
+                  f'into the {HEARTBEAT_SECONDS:g} s window')
         sustained = 0
         for rate in RATES:                        # paced streams: the highest rate with no loss
             sub.dump()
