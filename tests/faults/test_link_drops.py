@@ -121,14 +121,13 @@ def test_twenty_link_drops_while_winding(tmp_path):
             return link_drops(sim)
 
         def fresh_diag(reconnects: int) -> dict:
-            """A diagnostics whose STATUS is from after the reconnect (0.3 s after link up)."""
-            ups = [a for a in diags if diag_values([a]).get('reconnects') == str(reconnects)
-                   and diag_values([a]).get('link') == 'up']
-            if not ups:
-                return {}
-            t_up = ups[0].header.stamp.sec + ups[0].header.stamp.nanosec * 1e-9
-            later = [a for a in ups if a.header.stamp.sec + a.header.stamp.nanosec * 1e-9 > t_up + 0.3]
-            return diag_values(later[:1])
+            """The first diagnostics after that reconnect with a robot STATUS in it: the driver
+            forgets the STATUS at a loss, so the reel state there was heard over the new link."""
+            for a in list(diags):
+                v = diag_values([a])
+                if v.get('reconnects') == str(reconnects) and v.get('link') == 'up' and 'reel' in v:
+                    return v
+            return {}
 
         for i in range(DROPS):
             assert drops() == i, f'drop {i + 1} came before the robot was winding again'

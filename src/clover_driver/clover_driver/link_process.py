@@ -52,7 +52,8 @@ class LinkListener(Protocol):
 
 class Link(Protocol):
     """What the driver node uses of its robot link; `state` and `last_status` are live (each
-    link event updates them), the rest of /diagnostics comes in `snapshot()`."""
+    link event updates them; `last_status` is None until the current link hears a STATUS), the
+    rest of /diagnostics comes in `snapshot()`."""
     state: LinkState
     last_status: Status | None
 
@@ -344,6 +345,8 @@ class LinkProcess:
             self.last_status = msg.status
         elif kind is LinkOut:
             self.state = msg.state
+            if msg.state is not LinkState.UP:
+                self.last_status = None   # as the child's LinkProtocol: stale once the link is lost
         try:
             deliver(self._listener, msg)
         except Exception:   # noqa: BLE001 - as above

@@ -231,6 +231,7 @@ class LinkProtocol:
         self.stats.losses += 1
         self.stats.last_loss_reason = reason
         self.connected = False
+        self.last_status = None   # the robot's state over a link that is gone is not its state now
         self.close_request = None
         self._out.data.clear()
         self._fail_pending(LinkDown(f'link lost: {reason}'))
@@ -443,6 +444,7 @@ class LinkProtocol:
         self.clock.reset()
         self._seen_events.clear()
         self.robot = None
+        self.last_status = None
         self._fail_pending(LinkDown(f'robot rebooted ({reason})'))
         self._start_handshake(now)
         self._set_state(LinkState.HANDSHAKING, reason)

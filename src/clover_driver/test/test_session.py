@@ -107,11 +107,13 @@ def test_command_retransmitted_with_same_id_runs_once(profile):
 def test_silence_is_a_loss_and_the_session_reconnects(profile):
     b = Bench(profile)
     b.run(1.0)
+    assert b.s.last_status is not None
     b.cut = True
     b.run(1.6)
     assert states(b.events)[-1] is LinkState.DISCONNECTED
     assert 'no valid frame' in b.s.stats.last_loss_reason
     assert b.s.stats.losses == 1
+    assert b.s.last_status is None          # what the robot said before the loss is not reported as now
     # the caller reopens at reopen_at; the robot answers again
     b.cut = False
     b.run(b.s.reopen_at)
