@@ -223,10 +223,11 @@ def test_record_decodes_in_three_readers(recording):
     latency = publish_delays(path)
     print(f'clover record: publish time - header stamp: median {statistics.median(latency) / 1e3:.0f} us, '
           f'max {max(latency) / 1e3:.0f} us')
-    # p99, not the max: one stall of the recorder's process (a busy machine: 332 ms seen once in CI)
-    # delays a message without saying anything about which time is recorded
-    p99 = sorted(latency)[int(0.99 * len(latency))]
-    assert 0 <= min(latency) and statistics.median(latency) < 5e6 and p99 < 300e6, (min(latency), p99)
+    # receive time: after the stamp (a header stamp copied as publish time gives 0) and, in the
+    # median, within 5 ms of it (a time taken at a chunk flush or at close gives 100s of ms). No
+    # tail bound: one stall of the recorder's process (332 ms seen in CI, 310 ms beside another
+    # xdist worker) delays ~50 messages at 150 Hz without saying which time is recorded
+    assert 0 < min(latency) and statistics.median(latency) < 5e6, (min(latency), statistics.median(latency))
     for decode in (decode_rosbags, decode_mcap_ros2):
         other = decode(path)
         assert len(other) == len(ours), decode.__name__

@@ -26,6 +26,10 @@ pytestmark = pytest.mark.process
 # BNO055's 100 Hz plus IMU_AUX and STATUS at SLOW_HZ each: 120 frames/s, so 30 s per rate.
 FRAMES = 3600
 FRAMES_PER_S = FUSION_RATE + 2 * SLOW_HZ
+# the link process may be this far behind on its reads when the pty hangs up, and those frames
+# are lost with it: test_stress's heartbeat bound (150 ms, half the robot's 300 ms watchdog)
+# holds the same process to that latency beside two CPU hogs
+READ_LAG_S = 0.150
 
 
 def raw_fields(m) -> tuple:
@@ -72,10 +76,11 @@ def test_damage_never_reaches_the_topics_and_is_counted(rate, seed):
           f'corrupted {len(corrupted)}')
     assert not corrupted, corrupted[:5]
     assert inj['frames_damaged'] > 0.5 * inj['frames'] * (1 - (1 - rate) ** (9 * 33))
-    # every frame the sim sent intact was accepted, but the few in flight at the hang-up (and
-    # those a reconnect during the run flushed from the port's input buffer: <= 0.5 s of stream)
+    # every frame the sim sent intact was accepted, but those in flight at the hang-up (a few in
+    # the pty's buffer, plus READ_LAG_S of stream not yet read) and those a reconnect during the
+    # run flushed from the port's input buffer (<= 0.5 s of stream)
     in_flight = inj['frames'] - inj['frames_lost'] - int(v['frames_ok'])
-    assert 0 <= in_flight <= 5 + 100 * losses_in_run, in_flight
+    assert 0 <= in_flight <= 5 + math.ceil(READ_LAG_S * FRAMES_PER_S) + 100 * losses_in_run, in_flight
     assert len(published) > 0.5 * int(v['frames_ok'])   # IMU: 5/6 of the frames, ~70 % of the intact at 1e-2
     # every frame the injection made undecodable shows as a sequence gap at the driver, except
     # one among the last frames before the sim closed its pty (no later frame reveals the gap) and,
