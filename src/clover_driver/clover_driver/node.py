@@ -29,13 +29,14 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import Imu, MagneticField, Temperature, TimeReference
 from std_msgs.msg import String
 from std_srvs.srv import SetBool, Trigger
+from tf2_msgs.msg import TFMessage
 
 from clover_msgs_py.contract import names, qos
 from clover_msgs_py.contract.parameters import declare
 from clover_msgs_py.contract.readiness import ReadinessReporter, steady_timer
 from clover_msgs_py.contract.stopping import spin_until, stop_on_signals
 from clover_msgs_py.contract.imu_cdr import ImuCdr
-from clover_msgs_py.contract.convert import (ImuNoise, mag_message, robot_event_message,
+from clover_msgs_py.contract.convert import (ImuNoise, mag_message, robot_event_message, static_transform_message,
                                              temperature_message, time_from_ns)
 from clover_msgs_py.protocol import (AccelSample, ArmCmd, DisarmCmd, EstopCmd, Event, EventKind, ImuAux, ImuSample,
                                      ReelStop, ReelWind, ResetCause, Result, RobotState, Status,
@@ -84,6 +85,12 @@ class DriverNode(Node):
         self._pub_temp = self.create_publisher(Temperature, names.IMU_TEMPERATURE, qos.SENSOR_PUB)
         self._pub_events = self.create_publisher(TimeReference, names.ROBOT_EVENTS, qos.EVENTS)
         self._pub_diag = self.create_publisher(DiagnosticArray, names.DIAGNOSTICS, qos.DIAGNOSTICS)
+        # base_link -> the IMU's frame, once, latched (as tf2_ros's StaticTransformBroadcaster): the
+        # frame our messages name is then known to tf2 listeners that join at any time
+        self._pub_tf_static = self.create_publisher(TFMessage, names.TF_STATIC, qos.TF_STATIC)
+        self._pub_tf_static.publish(static_transform_message(
+            names.BASE_FRAME, c.frame_id, self.get_clock().now().nanoseconds,
+            names.IMU_MOUNT_XYZ, names.IMU_MOUNT_QUAT_XYZW))
         group = ReentrantCallbackGroup()
         for srv, handler in ((names.SRV_PING, self._ping), (names.SRV_ARM, self._arm),
                              (names.SRV_DISARM, self._disarm), (names.SRV_WIND, self._wind),

@@ -12,7 +12,9 @@ from dataclasses import dataclass
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from geometry_msgs.msg import TransformStamped
 from sensor_msgs.msg import Imu, MagneticField, Temperature, TimeReference
+from tf2_msgs.msg import TFMessage   # built from ROS 2 Jazzy's sources by scripts/build-tf2-msgs
 
 from ..protocol import Event, EventKind, ImuAux, ImuSample
 from ..protocol.scaling import ACCEL_LSB_PER_MPS2, GYRO_LSB_PER_RADPS, QUAT_LSB_PER_UNIT
@@ -113,6 +115,22 @@ def temperature_message(aux: ImuAux, stamp_ns: int, frame_id: str) -> Temperatur
     msg.temperature = float(aux.temperature_c)
     msg.variance = 1.0 / 12.0
     return msg
+
+
+def static_transform_message(parent: str, child: str, stamp_ns: int,
+                             xyz: tuple[float, float, float],
+                             quat_xyzw: tuple[float, float, float, float]) -> TFMessage:
+    """The /tf_static message of one fixed transform `parent -> child` (the pose of `child` in
+    `parent`: translation in m, rotation as a unit quaternion x, y, z, w), as tf2_ros's
+    StaticTransformBroadcaster sends it: a TFMessage holding one TransformStamped."""
+    t = TransformStamped()
+    t.header.stamp = time_from_ns(stamp_ns)
+    t.header.frame_id = parent
+    t.child_frame_id = child
+    t.transform.translation.x, t.transform.translation.y, t.transform.translation.z = map(float, xyz)
+    r = t.transform.rotation
+    r.x, r.y, r.z, r.w = map(float, quat_xyzw)
+    return TFMessage(transforms=[t])
 
 
 def event_message(kind_name: str, event_ns: int, time_ref_ns: int, frame_id: str) -> TimeReference:

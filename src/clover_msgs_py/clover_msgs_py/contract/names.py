@@ -11,8 +11,13 @@ DRIVER_NODE = 'clover_driver'
 ANALYSIS_NODE = 'clover_analysis'
 SIM_NODE = 'clover_sim'
 
-# frames (REP 103 / REP 145)
+# frames (REP 103 / REP 145 / REP 105)
 IMU_FRAME = 'imu_link'
+BASE_FRAME = 'base_link'             # the upper body, the plate that carries the IMU (the paper's m5)
+# base_link -> imu_link, as the URDF's fixed imu_joint states it (src/clover_bringup/urdf/clover.urdf;
+# tests/nodes/test_tf_static.py holds the two equal): the paper gives no IMU position on the plate
+IMU_MOUNT_XYZ = (0.0, 0.0, 0.0)              # m
+IMU_MOUNT_QUAT_XYZW = (0.0, 0.0, 0.0, 1.0)   # identity rotation
 
 # topics published by the driver
 IMU_DATA_RAW = 'imu/data_raw'        # sensor_msgs/Imu: accel + gyro, orientation_covariance[0] = -1
@@ -21,6 +26,7 @@ IMU_MAG = 'imu/mag'                  # sensor_msgs/MagneticField, tesla
 IMU_TEMPERATURE = 'imu/temperature'  # sensor_msgs/Temperature, degC
 ROBOT_EVENTS = 'robot/events'        # sensor_msgs/TimeReference: events the MCU reports
 DIAGNOSTICS = '/diagnostics'         # diagnostic_msgs/DiagnosticArray
+TF_STATIC = '/tf_static'             # tf2_msgs/TFMessage, latched: base_link -> imu_link (absolute, as tf2)
 
 # topics published by the analysis node
 JUMP_EVENTS = 'jump/events'          # sensor_msgs/TimeReference: events detected in the IMU stream

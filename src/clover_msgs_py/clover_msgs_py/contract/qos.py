@@ -30,6 +30,11 @@ EVENTS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=20,
 DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                          reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
+# /tf_static: tf2_ros's StaticTransformBroadcaster's and StaticListenerQoS's profile (depth 1,
+# reliable, transient local), so a tf2 listener that joins late still gets the transforms
+TF_STATIC = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                       reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # the driver's auth session nonce: latched, one value per driver run
 SESSION = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                      reliability=ReliabilityPolicy.RELIABLE,
