@@ -37,7 +37,8 @@ ROSDEP_KEYS = {
     'rosbags': 'python3-rosbags-pip',
 }
 ROS_PACKAGES = {'rclpy', 'rcl_interfaces', 'ament_index_python', 'builtin_interfaces', 'std_msgs',
-                'sensor_msgs', 'std_srvs', 'diagnostic_msgs', 'rosgraph_msgs', 'launch', 'launch_ros'}
+                'sensor_msgs', 'std_srvs', 'diagnostic_msgs', 'rosgraph_msgs', 'launch', 'launch_ros',
+                'geometry_msgs', 'tf2_msgs'}   # tf2_msgs: from its sources here (scripts/build-tf2-msgs)
 
 # Declared run dependencies that no module imports, and why they are needed.
 NOT_IMPORTED = {
