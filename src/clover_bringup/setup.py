@@ -13,7 +13,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),
         ('share/' + PACKAGE + '/config', sorted(glob('config/*.yaml'))),
-        # base_link -> imu_link for robot_state_publisher on a full ROS install (docs/interfaces.md)
+        # base_link -> imu_link (the driver publishes it on /tf_static; docs/interfaces.md, Frames)
         ('share/' + PACKAGE + '/urdf', sorted(glob('urdf/*.urdf'))),
         # `ros2 launch clover_bringup clover.launch.py` on a full ROS install (docs/bringup.md)
         ('share/' + PACKAGE + '/launch', sorted(glob('launch/*.launch.py'))),

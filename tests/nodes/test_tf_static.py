@@ -1,11 +1,8 @@
 """/tf_static: the driver publishes base_link -> imu_link as tf2_ros's StaticTransformBroadcaster
 does (one TFMessage, latched: depth 1, reliable, transient local), with the type hash of ROS 2
 Jazzy's own tf2_msgs (built by scripts/build-tf2-msgs), so a tf2 listener of a full ROS install
-that joins at any time gets it; the values are the URDF's imu_joint."""
-import math
-import pathlib
-import xml.etree.ElementTree as ET
-
+that joins at any time gets it; the values are the URDF's imu_joint (src/clover_bringup/test/test_urdf.py
+holds the contract's IMU_MOUNT_* equal to it)."""
 import pytest
 from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
 from sensor_msgs.msg import Imu
@@ -18,28 +15,10 @@ from ..ros_harness import RosClient, ros_domain, start_driver, wait_until
 
 pytestmark = pytest.mark.process
 
-URDF = pathlib.Path(__file__).resolve().parents[2] / 'src' / 'clover_bringup' / 'urdf' / 'clover.urdf'
 # tf2_msgs/msg/TFMessage's RIHS01 hash as Jazzy's released package has it (its type description;
 # also in rosbag2 metadata and rmw_zenoh keys of real tf2 publishers): a different hash would make
 # a real ROS install's tf2 see another type
 REAL_TFMESSAGE_HASH = 'RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087'
-
-
-def test_contract_mounting_is_the_urdf_imu_joint():
-    """The transform the driver sends is the one the URDF states for robot_state_publisher."""
-    joint = ET.parse(URDF).getroot().find("joint[@name='imu_joint']")
-    assert joint.get('type') == 'fixed'
-    assert joint.find('parent').get('link') == names.BASE_FRAME
-    assert joint.find('child').get('link') == names.IMU_FRAME
-    origin = joint.find('origin')
-    xyz = [float(v) for v in origin.get('xyz').split()]
-    roll, pitch, yaw = (float(v) for v in origin.get('rpy').split())
-    # URDF rpy (fixed-axis x, y, z) as a quaternion x, y, z, w
-    cr, sr, cp, sp, cy, sy = (f(a / 2) for a in (roll, pitch, yaw) for f in (math.cos, math.sin))
-    quat = (sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy)
-    assert xyz == pytest.approx(names.IMU_MOUNT_XYZ, abs=1e-12)
-    assert quat == pytest.approx(names.IMU_MOUNT_QUAT_XYZW, abs=1e-12)
 
 
 def test_late_joining_listener_gets_base_link_to_imu_link():

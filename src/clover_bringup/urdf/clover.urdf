@@ -4,8 +4,9 @@
      the foot plate m1 moves against it along the linkage's axis of translation, z).
      imu_link: the BNO055 on that plate (frame_id of the driver's messages), x forward, y left,
      z up along the axis (REP 103). The paper gives no position of the IMU on the plate: the
-     joint is the identity. On a full ROS install robot_state_publisher publishes it on
-     /tf_static (docs/interfaces.md, Frames). -->
+     joint is the identity. The driver publishes it on /tf_static (the contract's
+     names.IMU_MOUNT_*, held equal to this joint by src/clover_bringup/test/test_urdf.py; docs/interfaces.md,
+     Frames); robot_state_publisher on a full ROS install reads the same here. -->
 <robot name="clover">
   <link name="base_link"/>
   <link name="imu_link"/>

@@ -15,7 +15,7 @@ SIM_NODE = 'clover_sim'
 IMU_FRAME = 'imu_link'
 BASE_FRAME = 'base_link'             # the upper body, the plate that carries the IMU (the paper's m5)
 # base_link -> imu_link, as the URDF's fixed imu_joint states it (src/clover_bringup/urdf/clover.urdf;
-# tests/nodes/test_tf_static.py holds the two equal): the paper gives no IMU position on the plate
+# src/clover_bringup/test/test_urdf.py holds the two equal): the paper gives no IMU position on the plate
 IMU_MOUNT_XYZ = (0.0, 0.0, 0.0)              # m
 IMU_MOUNT_QUAT_XYZW = (0.0, 0.0, 0.0, 1.0)   # identity rotation
 
