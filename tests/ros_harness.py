@@ -13,6 +13,7 @@ from __future__ import annotations
 import itertools
 import os
 import signal
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -187,7 +188,12 @@ def check_capture_on_imu(raw: list, events: list) -> dict:
     small = [(i, round(x / 1e6, 3)) for i, x in enumerate(d) if x <= 0.7 * period]
     assert not small, f'intervals (ms) under 0.7 period at (index, ms): {small[:10]} of {len(d)}; ' \
                       f'around the first: {[round(x / 1e6, 3) for x in d[max(0, small[0][0] - 5):small[0][0] + 6]]}'
-    assert sum(d) / len(d) == pytest.approx(period, rel=0.02)      # the chip's 500 Hz (+-1 %)
+    # the chip's 500 Hz: its clock within +-1 % (imu_synth.CLOCK_TOLERANCE), the driver's stamps
+    # slewing into a new clock fit by up to clock.MAX_SLEW more; the median interval, since the
+    # mean over a sample not published (up to 3 %, below) counts its gap as one interval
+    from clover_driver.clock import MAX_SLEW
+    assert statistics.median(d) == pytest.approx(period, rel=0.01 + MAX_SLEW), \
+        f'median interval {statistics.median(d) / 1e6:.4f} ms, mean {sum(d) / len(d) / 1e6:.4f} ms, {len(d)} intervals'
     assert len(inside) >= 0.97 * (t[-1] - t[0]) / period           # at most 3 % not published
     peak = [max(abs(m.linear_acceleration.x), abs(m.linear_acceleration.y), abs(m.linear_acceleration.z))
             for m in inside]

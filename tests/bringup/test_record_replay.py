@@ -348,10 +348,13 @@ def _replay_and_measure(path: Path, rate: float, extra: tuple[str, ...] = ()):
         from diagnostic_msgs.msg import DiagnosticStatus
         from rclpy.qos import QoSProfile, ReliabilityPolicy
         from sensor_msgs.msg import Imu, TimeReference
+        from clover_bringup.recorder import source_time_ns
         qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        # timed by each message's DDS source timestamp (the replayer's publish time, as the
+        # recorder takes it), not by this listener's receive: its thread's stalls are not the replay's
         for topic, cls in ((IMU, Imu), (EVENTS, TimeReference), (REPORT, DiagnosticStatus)):
             client.node.create_subscription(
-                cls, topic, lambda data, _t=topic: got.append((_t, time.monotonic_ns(), data)),
+                cls, topic, lambda data, info, _t=topic: got.append((_t, source_time_ns(info, time.time_ns()), data)),
                 qos, raw=True)
         proc = subprocess.run(clover('replay', str(path), '--rate', str(rate),
                                      '--wait-subscribers', '5', *extra),
@@ -480,8 +483,10 @@ def test_recorder_in_process_library(tmp_path):
                              on_status=statuses.append, status_interval=0.5)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
-        end = time.monotonic() + 2.5
-        while time.monotonic() < end:
+        # spun until matched to the publisher, then 1 s of its stream (150 IMU, 5 events):
+        # facts, not a time (discovery alone took > 2.5 s at load 7)
+        end = time.monotonic() + 30
+        while time.monotonic() < end and not (all(rec.readiness().values()) and rec.status().messages >= 155):
             executor.spin_once(timeout_sec=0.05)
         final = rec.close()
     finally:

@@ -129,9 +129,12 @@ def test_disarm_and_estop_end_the_capture(robot, stop):
     link.wait_robot(lambda r: r.name == 'IMU_ACCEL' and _after(start.f['t_us'], r.f['t_us']) > 200_000, 2.0,
                     since=mark)
     cmd = link.mark()
-    assert link.result(stop) == 'OK'
+    # a HEARTBEAT written just before the command: its echo's mcu_rx_us is the robot's clock at
+    # most one frame before the command arrived (a heartbeat after the ACK came a PC round trip
+    # late: 5+ ms at load 7)
     echo_pc = time.monotonic_ns()
     link.send('HEARTBEAT', echo_pc)
+    assert link.result(stop) == 'OK'
     echo = link.wait(lambda r: r.name == 'TIME_ECHO' and r.f['pc_time_ns'] == echo_pc, 2.0, since=cmd).f
     end = _event(link, 'CAPTURE_END', cmd, 2.0)
     # the switch began at the command: 19 ms + 7 ms at least, a few fusion periods at most
