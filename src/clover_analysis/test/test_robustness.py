@@ -1,8 +1,10 @@
 """Issues 11 and 25: the detector scored on three sources of jumps, each reported separately.
 
-* ours: clover_sim.domain's domain-randomised sessions (300 jumps, handling between them);
+* ours: clover_sim.domain's domain-randomised sessions (300 jumps, handling between them), on three
+  seed sets (0-99, 100-199, 200-299: at 100 Hz a p95 is the 4th-5th worst of ~90 jumps, and the
+  sets differ by more than most changes, 7.0-11.4 ms);
 * gen2: the independent generator of this directory (gen2.py: two bodies, Hunt-Crossley ground,
-  a chip on its own clock), 300 jumps each at 100-200 Hz, with held samples (a 100 Hz chip read
+  a chip on its own clock), 300 jumps each at 100-200 Hz on three campaign seeds (25, 26, 27), with held samples (a 100 Hz chip read
   at 1.2-1.6x its rate, stamped at the read), and in the jump-capture mode (ACCONLY 16 g / 250 Hz
   at 500 Hz around each jump, 100 Hz NDOF between, the switches as robot events: the detector
   reads them as its SensorTimeline);
@@ -57,23 +59,27 @@ def _score(sessions, config=DetectorConfig()):
     return rows, missing, false
 
 
-def _ours():
+def _ours(first=0):
     out = []
-    for seed in range(100):
+    for seed in range(first, first + 100):
         s = generate(seed)
         out.append((s.imu_rate, s.stamps_ns, s.accel,
                     [(tj.t_takeoff, tj.flight_time, tj.efficiency) for tj in s.jumps]))
     return out
 
 
-def _gen2(**kw):
+def _gen2(seed=25, **kw):
     return [(s.rate, s.stamps_ns, s.accel, [(tj.t_takeoff, tj.flight_time, math.nan) for tj in s.jumps])
-            for s in gen2.campaign(100, seed=25, **kw)]
+            for s in gen2.campaign(100, seed=seed, **kw)]
 
 
 SETS = {
     'ours': (_ours, DetectorConfig()),
+    'ours_100': (lambda: _ours(100), DetectorConfig()),
+    'ours_200': (lambda: _ours(200), DetectorConfig()),
     'gen2': (lambda: _gen2(), DetectorConfig()),
+    'gen2_26': (lambda: _gen2(26), DetectorConfig()),
+    'gen2_27': (lambda: _gen2(27), DetectorConfig()),
     'gen2_held': (lambda: _gen2(rates=(100.0,), read_ratio=(1.2, 1.6)), DetectorConfig()),
     'gen2_capture': (lambda: [(500.0, s.stamps_ns, s.accel, [(tj.t_takeoff, tj.flight_time, math.nan) for tj in s.jumps],
                                s.events) for s in gen2.campaign(100, seed=25, rates=(100.0,), capture=True)],
@@ -99,10 +105,22 @@ def test_every_jump_found_none_false(name):
 # (set, rate, median, p95) in s: just above the figures measured (docs/analysis.md, 300 jumps per set),
 # never above issue 25's targets where they are met (median 3 / p95 8 ms at 100 Hz and with held samples,
 # median 2 / p95 5 ms at 150-200 Hz; capture 0.5 / 1.5); not met, the figure measured + ~8 %: gen2 100 Hz
-# (p95 target 8). Ours 100 Hz measured 2.99 / 7.43, held 2.39 / 7.77 ms (session 7: a take-off in a gap
-# spans the gap; chance repeats kept on the chip's grid): at the targets
+# (p95 target 8), ours seeds 100-199 (100 Hz median 3.26, 150 Hz 2.05: targets 3 / 2), ours seeds 200-299
+# (100 Hz 3.01 / 11.43, 150 Hz median 2.14). Ours 100 Hz measured 2.99 / 7.43, held 2.39 / 7.77 ms (session 7:
+# a take-off in a gap spans the gap; chance repeats kept on the chip's grid): at the targets. The other seed
+# sets (session 9): ours 100-199 100 / 150 / 200 Hz 3.26 / 7.04, 2.05 / 4.45, 1.14 / 2.84; 200-299 3.01 / 11.43,
+# 2.14 / 3.86, 1.19 / 3.02; gen2 26: 1.99 / 5.72, 1.53 / 4.05, 1.11 / 3.36; gen2 27: 2.59 / 6.83, 1.36 / 4.48,
+# 0.83 / 3.47 ms
 LIMITS = [('ours', 100.0, 3.0e-3, 8.0e-3), ('ours', 150.0, 2.2e-3, 3.9e-3), ('ours', 200.0, 1.35e-3, 3.3e-3),
+          ('ours_100', 100.0, 3.5e-3, 8.0e-3), ('ours_100', 150.0, 2.2e-3, 4.8e-3),
+          ('ours_100', 200.0, 1.35e-3, 3.1e-3),
+          ('ours_200', 100.0, 3.25e-3, 12.4e-3), ('ours_200', 150.0, 2.3e-3, 4.2e-3),
+          ('ours_200', 200.0, 1.35e-3, 3.3e-3),
           ('gen2', 100.0, 2.4e-3, 8.9e-3), ('gen2', 150.0, 1.7e-3, 4.1e-3), ('gen2', 200.0, 1.35e-3, 4.9e-3),
+          ('gen2_26', 100.0, 2.2e-3, 6.2e-3), ('gen2_26', 150.0, 1.7e-3, 4.4e-3),
+          ('gen2_26', 200.0, 1.25e-3, 3.7e-3),
+          ('gen2_27', 100.0, 2.8e-3, 7.4e-3), ('gen2_27', 150.0, 1.5e-3, 4.9e-3),
+          ('gen2_27', 200.0, 0.95e-3, 3.8e-3),
           ('gen2_held', 100.0, 2.6e-3, 8.0e-3),
           ('gen2_capture', 500.0, 0.3e-3, 0.9e-3)]   # measured 0.25 / 0.78 ms
 
