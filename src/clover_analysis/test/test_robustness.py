@@ -144,6 +144,18 @@ def test_every_report_carries_its_bounds(name):
         assert (FLAG_IMPRECISE in r.flags) == (bound > IMPRECISE_BOUND)
 
 
+@pytest.mark.parametrize('name', ['ours', 'ours_100', 'ours_200', 'gen2', 'gen2_26', 'gen2_27', 'gen2_held'])
+def test_the_100hz_bound_covers_both_readings_of_the_push_end(name):
+    # at 100 Hz one or two samples lie on the push's end: a short fall then the stopper's ringing (ours, late)
+    # and a long fade (gen2, early) fit them alike, so the take-off's bound spans both (edges.takeoff); the
+    # bound's purpose is to contain the error: at least 9 jumps in 10 on every set (measured 0.91-0.99;
+    # 0.62-0.87 before the fade was in the bound)
+    rows = [r for r in scored(name)[0] if r[0] == 100.0]
+    cover = float(np.mean([abs(r[1]) <= r[3] for r in rows]))
+    print(f'{name} 100 Hz: {len(rows)} jumps, flight bound covers {cover:.2f}')
+    assert len(rows) >= 50 and cover >= 0.9, cover
+
+
 def test_efficiency_error_ours():
     eff = np.abs([r[2] for r in scored('ours')[0] if r[0] >= 150.0])
     assert np.percentile(eff, 95) <= 0.012 and eff.max() <= 0.02, (np.percentile(eff, 95), eff.max())

@@ -49,6 +49,8 @@ GRID = 1e-4           # s: edge-time step of the search
 SHAPE_STEP = 5e-4     # s: step of the shape parameter (stopper delay d, rise/fall time T)
 FALL_MAX = 0.004      # s: longest fall of the push from the clip to F_N = 0 searched
 FALL_STEP = 5e-4     # s: its step
+FADE_STEP = 1e-3     # s: the fall-time step of the fade hypothesis (`takeoff`: only its range's ends count,
+                     # on a COARSE x GRID grid and widened by one step of it)
 STOPPER_MAX = 0.010   # s: longest take-off-to-stopper time searched (free extension: a few ms)
 RISE_MAX = 0.020      # s: longest contact rise (to the clip) searched
 RISE_STEP = 5e-4      # s: step of the rise time T
@@ -71,6 +73,7 @@ class Edge:
     t: float
     bound: float          # s, >= 0
     samples: int          # samples that constrained it (0: only bracketed)
+    chi2: float = math.nan    # the best fit's chi-square
 
 
 def zeta_omega(cutoff_hz: float) -> float:
@@ -183,7 +186,7 @@ def _search(best_at, t_lo: float, t_hi: float, n: int, full: bool = False, dof: 
     t = 0.5 * (float(T[k0]) + float(T[k1]))
     k0, k1 = ends(T, C, _limit(best, dof))
     bound = max(float(T[k1]) - t, t - float(T[k0])) + 0.5 * GRID
-    return Edge(float(t), float(bound), int(n))
+    return Edge(float(t), float(bound), int(n), best)
 
 
 TABLE_FS = 50_000.0    # Hz: grid of the shape-response tables (the filter is analog-like there)
@@ -246,7 +249,43 @@ def takeoff(t: np.ndarray, y: np.ndarray, limit: float, level_free: float, sigma
 
     t[0..] runs from before the last push sample to the first local minimum after it; t_min:
     the edge is not before this (e.g. the start of the push); full: scan every GRID time (fine
-    samples, `_search`)."""
+    samples, `_search`).
+
+    The estimate is the short-fall family's (falls to F_N = 0 of at most FALL_MAX); its bound also
+    covers the fade: a push whose force fades through F_N = 0 over longer than that, as long as the
+    samples allow (from the last clipped sample to the first at L: no constant), whose take-off
+    the same samples place later. At 100-150 Hz one or two samples lie on the end of the push and
+    a short fall followed by the stopper's ringing and a long fade both fit them (measured: ours'
+    take-offs up to 9 ms late, gen2's up to 9 ms early, each with a short-fall bound of ~1 ms):
+    the data cannot tell the two apart, so the bound spans both (docs/analysis.md)."""
+    short, (t_lo, t_hi, n, dof) = _takeoff(t, y, limit, level_free, sigma, cutoff_hz, t_min, 0.0, FALL_MAX,
+                                           FALL_STEP)
+    edge = _search(short, t_lo, t_hi, n, full, dof)
+    if full:
+        return edge
+    sig = math.hypot(sigma, MODEL_TOL)
+    hi, _ = _weights(y, limit, sigma)
+    top = np.flatnonzero(hi)
+    c = int(top[-1]) if len(top) else int(np.argmax(y))
+    at_l = np.flatnonzero((y < level_free + 3 * sig) & (np.arange(len(y)) > c))
+    span = min(RISE_MAX, (float(t[at_l[0]]) if len(at_l) else float(t[-1])) - float(t[c]))
+    if span <= FALL_MAX + FADE_STEP:
+        return edge
+    fade, _ = _takeoff(t, y, limit, level_free, sigma, cutoff_hz, t_min, FALL_MAX + FADE_STEP, span, FADE_STEP)
+    step = COARSE * GRID
+    times = np.arange(t_lo, max(t_hi, t_lo) + step, step)
+    C = fade(times)
+    ok = np.flatnonzero(C <= _limit(min(edge.chi2, float(C.min())), dof))
+    if not len(ok):
+        return edge
+    lo, hi_ = float(times[ok[0]]) - step, float(times[ok[-1]]) + step
+    return Edge(edge.t, max(edge.bound, edge.t - lo, hi_ - edge.t), edge.samples, edge.chi2)
+
+
+def _takeoff(t, y, limit, level_free, sigma, cutoff_hz, t_min, fall_min, fall_max, fall_step):
+    """The take-off family over falls of fall_min..fall_max (on a fall_step grid, scaled by
+    `shape_scale`): (best_at(times) -> the best chi-square at each time, (t_lo, t_hi, samples, dof)
+    for `_search`)."""
     keys, table = _tables(cutoff_hz)
     sig = math.hypot(sigma, MODEL_TOL)
     hi, lo = _weights(y, limit, sigma)
@@ -254,10 +293,11 @@ def takeoff(t: np.ndarray, y: np.ndarray, limit: float, level_free: float, sigma
     top = np.flatnonzero(hi)
     c = int(top[-1]) if len(top) else int(np.argmax(y))
     # the push's fall to L is a ramp of duration T_f ending at take-off (rows: T = 0 step, p = 1)
-    ramps = np.flatnonzero((keys[:, 0] <= 1.0) & (keys[:, 1] <= FALL_MAX + 1e-9))
+    ramps = np.flatnonzero((keys[:, 0] <= 1.0) & (keys[:, 1] <= fall_max + 1e-9)
+                           & (keys[:, 1] >= fall_min - 1e-9))
     Tf = keys[ramps, 1]
     scale = shape_scale(cutoff_hz)
-    fs = FALL_STEP * scale
+    fs = fall_step * scale
     keep = np.isclose(np.round(Tf / fs) * fs, Tf)      # the fall on a FALL_STEP grid (scaled)
     ramps, Tf = ramps[keep], Tf[keep]
     ds = np.arange(0.0, STOPPER_MAX + SHAPE_STEP * scale / 2, 2 * SHAPE_STEP * scale)
@@ -277,8 +317,8 @@ def takeoff(t: np.ndarray, y: np.ndarray, limit: float, level_free: float, sigma
         chi2 = _chi2(np.clip(pred, -limit, limit), y, hi, lo, sig)
         return chi2.reshape(len(times), -1).min(axis=1)
 
-    return _search(best_at, max(t[max(c - 1, 0)], t_min), float(t[-1]), int(np.sum(~hi & (t > t[c]))), full,
-                   len(t) - 4)     # parameters: t_off, T_f, d, S
+    return best_at, (float(max(t[max(c - 1, 0)], t_min)), float(t[-1]), int(np.sum(~hi & (t > t[c]))),
+                     len(t) - 4)     # parameters: t_off, T_f, d, S
 
 
 def landing(t: np.ndarray, y: np.ndarray, base: float, limit: float, sigma: float,
