@@ -254,7 +254,7 @@ def takeoff(t: np.ndarray, y: np.ndarray, limit: float, level_free: float, sigma
     The estimate is the short-fall family's (falls to F_N = 0 of at most FALL_MAX); its bound also
     covers the fade: a push whose force fades through F_N = 0 over longer than that, as long as the
     samples allow (from the last clipped sample to the first at L: no constant), whose take-off
-    the same samples place later. At 100-150 Hz one or two samples lie on the end of the push and
+    the same samples place later (so it is searched from the short falls' range on). At 100-150 Hz one or two samples lie on the end of the push and
     a short fall followed by the stopper's ringing and a long fade both fit them (measured: ours'
     take-offs up to 9 ms late, gen2's up to 9 ms early, each with a short-fall bound of ~1 ms):
     the data cannot tell the two apart, so the bound spans both (docs/analysis.md)."""
@@ -273,7 +273,10 @@ def takeoff(t: np.ndarray, y: np.ndarray, limit: float, level_free: float, sigma
         return edge
     fade, _ = _takeoff(t, y, limit, level_free, sigma, cutoff_hz, t_min, FALL_MAX + FADE_STEP, span, FADE_STEP)
     step = COARSE * GRID
+    # a longer fall through the same samples ends later: the fade's range starts after the short
+    # falls' (scanned from their range's start on)
     times = np.arange(t_lo, max(t_hi, t_lo) + step, step)
+    times = times[times >= edge.t - edge.bound - step]
     C = fade(times)
     ok = np.flatnonzero(C <= _limit(min(edge.chi2, float(C.min())), dof))
     if not len(ok):
