@@ -24,8 +24,8 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import signal
 
+from clover_model import biquad
 from clover_msgs_py.protocol import ImuAux, ImuSample, SatFlag
 from clover_msgs_py.protocol.scaling import (ACCEL_LSB_PER_MPS2, GYRO_LSB_PER_RADPS,
                                              MAG_LSB_PER_UT, QUAT_LSB_PER_UNIT, STANDARD_GRAVITY)
@@ -150,8 +150,9 @@ def sensor_chain(f_body: np.ndarray, t0: float, imu_rate: float, phase: float, r
     R = config.rotation() if rotation is None else rotation
     lim = config.accel_range_g * STANDARD_GRAVITY
     x = np.clip(f_body @ R, -lim, lim)
-    sos = signal.butter(2, config.lowpass_hz, fs=input_rate, output='sos')
-    zi = signal.sosfilt_zi(sos)[:, :, None] * x[0][None, None, :]
+    from scipy import signal      # whole arrays (offline synthesis): scipy's C loop, loaded by this path only
+    sos = biquad.butter2_lowpass(config.lowpass_hz, input_rate)
+    zi = biquad.steady_state(sos)[:, :, None] * x[0][None, None, :]
     y, _ = signal.sosfilt(sos, x, axis=0, zi=zi)
     n_out = int((len(x) / input_rate - phase) * imu_rate)
     t = t0 + phase + np.arange(max(n_out, 0)) / imu_rate
@@ -186,7 +187,7 @@ class ImuSynth:
 
     def __post_init__(self) -> None:
         self._rng = np.random.default_rng(self.seed)
-        self._sos = signal.butter(2, self.config.lowpass_hz, fs=INTERNAL_RATE, output='sos')
+        self._sos = biquad.butter2_lowpass(self.config.lowpass_hz, INTERNAL_RATE)
         self._zi = None
         self._t_int = None            # next internal sample time
         self._last = np.array([0.0, 0.0, STANDARD_GRAVITY])
@@ -194,7 +195,7 @@ class ImuSynth:
         self.accel_range_g = float(self.config.accel_range_g)   # SET_PARAM ACCEL_RANGE_G changes it
         self.bandwidth_hz = float(self.config.lowpass_hz)       # ACC_Config's bandwidth (non-fusion)
         self._filter_hz = self.bandwidth_hz                       # the filter _sos implements
-        self._zi_unit = signal.sosfilt_zi(self._sos)[:, :, None]   # steady state per unit input
+        self._zi_unit = biquad.steady_state(self._sos)[:, :, None]   # steady state per unit input
         self._steady_lim = None       # the clip limit for which the chain sits at its steady state
         c = self.config               # the mounting quaternion is constant: computed once
         self._quat = (int(round(math.cos(c.tilt / 2) * QUAT_LSB_PER_UNIT)),
@@ -266,8 +267,8 @@ class ImuSynth:
         if bw == self._filter_hz:
             return
         self._filter_hz = bw
-        self._sos = signal.butter(2, bw, fs=INTERNAL_RATE, output='sos')
-        self._zi_unit = signal.sosfilt_zi(self._sos)[:, :, None]
+        self._sos = biquad.butter2_lowpass(bw, INTERNAL_RATE)
+        self._zi_unit = biquad.steady_state(self._sos)[:, :, None]
         if self._zi is not None:
             self._zi = self._zi_unit * self._last[None, None, :]
         self._steady_lim = None
@@ -340,7 +341,7 @@ class ImuSynth:
         lim = self.range_in_force_g * STANDARD_GRAVITY
         if self._t_int is None:
             f0 = np.clip(plant.specific_force(np.array([t]))[0] @ self._R, -lim, lim)
-            self._zi = signal.sosfilt_zi(self._sos)[:, :, None] * f0[None, None, :]
+            self._zi = biquad.steady_state(self._sos)[:, :, None] * f0[None, None, :]
             self._t_int = t
         n = int((t - self._t_int) / dt) + 1
         if n <= 0:
@@ -361,7 +362,7 @@ class ImuSynth:
         x[:, 2] += vib * c.vibration_g * STANDARD_GRAVITY * np.sin(2 * math.pi * c.vibration_hz * ts)
         x = np.clip(x @ self._R, -lim, lim)           # the ADC clips before the digital filter
         if n > 16:
-            y, self._zi = signal.sosfilt(self._sos, x, axis=0, zi=self._zi)
+            y, self._zi = biquad.sosfilt(self._sos, x, axis=0, zi=self._zi)
             self._last = y[-1].copy()
         else:                                        # a few samples: the biquad by hand (fast)
             b0, b1, b2, _, a1, a2 = self._sos[0]

@@ -24,9 +24,7 @@ import math
 from dataclasses import dataclass, field, fields
 
 import numpy as np
-from scipy import signal
-
-from clover_model import dynamics, geometry
+from clover_model import biquad, dynamics, geometry
 
 from .errors import SimInputError
 
@@ -114,10 +112,7 @@ def ring_kernel(hz: float, decay: float) -> tuple[np.ndarray, np.ndarray]:
     """Digital filter (b, a) of the zero-mean plate mode: s w / ((s + 1/tau)^2 + w^2) at FS."""
     w = 2 * math.pi * hz
     tau = decay / 3.0                 # exp(-3) ~ 5 %
-    num = [w, 0.0]
-    den = [1.0, 2.0 / tau, 1.0 / tau ** 2 + w * w]
-    b, a = signal.bilinear(num, den, fs=FS)
-    return b, a
+    return biquad.bilinear2((w, 0.0), (1.0, 2.0 / tau, 1.0 / tau ** 2 + w * w), FS)
 
 
 def ringing(excitation: np.ndarray, hz: float, decay: float, peak: float) -> np.ndarray:
@@ -125,7 +120,7 @@ def ringing(excitation: np.ndarray, hz: float, decay: float, peak: float) -> np.
     if peak == 0 or not np.any(excitation):
         return np.zeros_like(excitation)
     b, a = ring_kernel(hz, decay)
-    r = signal.lfilter(b, a, excitation)
+    r = biquad.lfilter(b, a, excitation)
     m = np.abs(r).max()
     return r * (peak / m) if m > 0 else r
 

@@ -43,6 +43,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from clover_model import biquad
+
 CLIP = 0.995          # fraction of the range at which a sample counts as clipped
 CHI2_SLACK = 4.0      # a shape/time is consistent when chi2 <= best + this (2 sd on one parameter)
 GRID = 1e-4           # s: edge-time step of the search
@@ -209,7 +211,6 @@ def _tables(cutoff_hz: float):
 
     Row 0 is the step (T = 0); then for every power p in RISE_POWERS one row per T in Ts[1:]
     (T on a RISE_STEP x shape_scale grid)."""
-    from scipy import signal
     n = int(TABLE_SPAN * TABLE_FS) + 1
     tau = np.arange(n) / TABLE_FS
     rs = RISE_STEP * shape_scale(cutoff_hz)
@@ -220,8 +221,7 @@ def _tables(cutoff_hz: float):
             rows.append(np.minimum(1.0, (tau / T) ** p))
             keys.append((p, T))
     x = np.array(rows)
-    sos = signal.butter(2, cutoff_hz, fs=TABLE_FS, output='sos')
-    y = signal.sosfilt(sos, x, axis=1)
+    y = biquad.sosfilt(biquad.butter2_lowpass(cutoff_hz, TABLE_FS), x, axis=1)
     # float32: the fits' residuals are compared with a 0.1 m/s^2 tolerance on values up to
     # 16 g (7 digits: 2e-5 m/s^2), and half the memory traffic is half the time of these fits
     return np.array(keys), y.astype(np.float32)
