@@ -185,6 +185,45 @@ def portable(error: CloverError) -> CloverError:
         return kind(f'{type(error).__name__}: {error}')
 
 
+def run_forked(fn: Callable[[], object]) -> object:
+    """fn() in a forked copy of this process; its result (or its CloverError) pickled back.
+
+    What fn imports and allocates goes with the copy: the virtual robot's serving process builds
+    its jump profile this way (the model's ODE solve imports scipy.integrate, ~0.6 s and ~50 MiB
+    it would otherwise hold, untouched, for the rest of the run). For a single-threaded caller
+    (fork copies only the calling thread), before it locks its memory. The copy dies with its
+    parent (PR_SET_PDEATHSIG); an error that is not a CloverError comes back as an OperationError."""
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:                                    # the copy: compute, write, leave
+        os.close(r)
+        try:
+            try:
+                ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+            except (OSError, AttributeError):
+                pass
+            try:
+                data = pickle.dumps((True, fn()))
+            except CloverError as exc:
+                data = pickle.dumps((False, portable(exc)))
+            except BaseException as exc:            # noqa: BLE001 - reported to the parent
+                data = pickle.dumps((False, OperationError(f'{type(exc).__name__}: {exc}')))
+            with os.fdopen(w, 'wb') as f:
+                f.write(data)
+        finally:
+            os._exit(0)
+    os.close(w)
+    with os.fdopen(r, 'rb') as f:
+        data = f.read()
+    os.waitpid(pid, 0)
+    if not data:
+        raise OperationError('the forked helper died before it returned its result')
+    ok, value = pickle.loads(data)
+    if not ok:
+        raise value
+    return value
+
+
 class ChildProxy:
     """The node's side of a helper process: spawn, a receiver thread that hands every message to
     `on_message` (in order, Reply and Stopped excepted), `call()` for requests with an answer,

@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from clover_msgs_py.child_process import ChildProxy, discard_prespawned, portable, prespawn, take_or_spawn
+from clover_msgs_py.child_process import ChildProxy, discard_prespawned, portable, prespawn, run_forked, take_or_spawn
 from clover_msgs_py.errors import InputError, OperationError
 
 pytestmark = pytest.mark.fast
@@ -133,3 +133,27 @@ def test_a_prespawned_child_nobody_takes_exits_0_when_discarded(child_module):
     assert proc.wait(timeout=30.0) == 0           # its first_message exits 0 (process start on a loaded machine: s)
     prespawn(child_module)
     discard_prespawned()                          # waits for it, killed after EXIT_WAIT at most
+
+
+def test_run_forked_returns_the_copys_result_and_keeps_its_imports_out_of_this_process():
+    """The value comes back by pickle; a module the copy imports is not imported here; a
+    CloverError comes back as itself, any other error as an OperationError."""
+    import sys as _sys
+
+    def work():
+        import json.tool            # noqa: F401 - only the copy imports it
+        return os.getpid(), 'json.tool' in _sys.modules, [1.5, 2.5]
+    assert 'json.tool' not in sys.modules
+    pid, imported_there, values = run_forked(work)
+    assert pid != os.getpid() and imported_there and values == [1.5, 2.5]
+    assert 'json.tool' not in sys.modules
+
+    def refuse():
+        raise InputError('bad parameter')
+    with pytest.raises(InputError, match='bad parameter'):
+        run_forked(refuse)
+
+    def crash():
+        raise ZeroDivisionError('boom')
+    with pytest.raises(OperationError, match='ZeroDivisionError: boom'):
+        run_forked(crash)

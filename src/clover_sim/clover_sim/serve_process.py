@@ -26,11 +26,13 @@ from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from typing import Callable
 
+from clover_msgs_py import settings
 from clover_msgs_py.child_process import (Call, ChildProxy, LockedSender, Reply, Stopped, child_connection,
-                                          first_message, portable)
+                                          first_message, portable, run_forked)
 from clover_msgs_py.errors import CloverError
 from clover_msgs_py.sched import lock_memory, raise_priority
 
+from .config import SimConfig
 from .errors import SimProcessError
 from .truth import JumpTruth
 
@@ -86,7 +88,10 @@ def child_main(fd: int) -> None:
     from . import sim_cli           # before the options: a prespawned child imports while the node starts
     args = first_message(conn)
     try:
-        server = sim_cli.build(args, on_truth=send, log=lambda text: send(Log(text)))
+        settings.from_namespace(SimConfig, args)    # bad options: refused before the fork
+        # the profile in a forked copy: the model's solve (scipy.integrate) is not kept here
+        profile = run_forked(lambda: sim_cli.profile_of(args))
+        server = sim_cli.build(args, on_truth=send, log=lambda text: send(Log(text)), profile=profile)
     except CloverError as exc:
         send(Failed(portable(exc)))
         return

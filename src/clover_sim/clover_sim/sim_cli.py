@@ -49,15 +49,21 @@ FIRMWARE_UNSUPPORTED = {'socket': None, 'drop_rate': 0.0, 'flip_rate': 0.0, 'lat
 FIRMWARE_OWN = {'clock_offset': 0.0, 'clock_drift_ppm': 0.0, 'watchdog_ms': 300.0}
 
 
-def build(args, on_truth=None, log=None):
-    """A SimServer (or FirmwareServer with --firmware) from parsed options; raises SimInputError."""
+def profile_of(args):
+    """The jump profile the options ask for (--params, --set): the model's jump and its mechanics."""
     from . import jump_profile
+    return jump_profile.build_profile(jump_profile.load(args.params, _overrides(args.set)))
+
+
+def build(args, on_truth=None, log=None, profile=None):
+    """A SimServer (or FirmwareServer with --firmware) from parsed options; raises SimInputError.
+    `profile`: profile_of(args), when the caller built it elsewhere (clover_sim.serve_process)."""
     settings.from_namespace(SimConfig, args)       # type, range, choices of every option
     speed = args.speed if args.speed is not None else (FAST_SPEED if args.fast else 1.0)
     if not speed > 0:
         raise SimInputError(f'speed {speed:g} must be > 0')
-    params = jump_profile.load(args.params, _overrides(args.set))
-    profile = jump_profile.build_profile(params)
+    if profile is None:
+        profile = profile_of(args)
     imu = ImuConfig(imu_rate=float(args.imu_rate), accel_range_g=args.accel_range_g,
                     accel_noise=args.accel_noise, gyro_noise=args.gyro_noise)
     if getattr(args, 'firmware', None):
