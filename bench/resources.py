@@ -19,7 +19,8 @@ imports included) and sums them (an upper bound: shared pages counted once per p
 recording's imu/data_raw count checks that the stream really flowed, /proc/stat gives the whole
 machine's busy share over each window (other work on this shared machine shows there).
 Targets (issue 29, the composed mode): tree CPU <= 10 % of a core, peak RSS of the tree <= 200 MiB.
-Run: .venv/bin/python bench/resources.py [WINDOW_S] [--json]
+Run: .venv/bin/python bench/resources.py [WINDOW_S] [--rate=HZ] [--json]
+(--rate: the IMU rate, `-p imu_rate:=HZ` to the sim and the driver; default config/sim.yaml's 100 Hz)
 """
 from __future__ import annotations
 
@@ -164,11 +165,12 @@ def window(root: int, seconds: float, sampler: PssSampler, during=None) -> dict:
             'during': result[0] if result else None}
 
 
-def run_mode(mode: str, seconds: float, tmp: Path) -> dict:
+def run_mode(mode: str, seconds: float, tmp: Path, rate_hz: float = RATE_HZ) -> dict:
     py = sys.executable
     rec = tmp / mode / 'rec'
+    rate = [] if rate_hz == RATE_HZ else ['--ros-args', '-p', f'imu_rate:={rate_hz:g}']
     up = subprocess.Popen([py, '-m', 'clover_bringup.cli', 'up', '--sim', f'--{mode}', '--record', str(rec),
-                           '--run-dir', str(tmp / mode / 'run')], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                           '--run-dir', str(tmp / mode / 'run'), *rate], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                           stdin=subprocess.DEVNULL, text=True, start_new_session=True)
     lines: list[str] = []
     ready = threading.Event()
@@ -208,10 +210,11 @@ def run_mode(mode: str, seconds: float, tmp: Path) -> dict:
 def measure() -> dict:
     args = [a for a in sys.argv[1:] if not a.startswith('--')]
     seconds = float(args[0]) if args else 20.0
+    rate_hz = next((float(a.split('=', 1)[1]) for a in sys.argv[1:] if a.startswith('--rate=')), RATE_HZ)
     tmp = Path(tempfile.mkdtemp(prefix='clover-bench-res-'))
     load = open('/proc/loadavg').read().split()[:3]
-    modes = {mode: run_mode(mode, seconds, tmp) for mode in MODES}
-    return {'window_s': seconds, 'rate_hz': RATE_HZ, 'modes': modes, 'cores': os.cpu_count(), 'loadavg': load}
+    modes = {mode: run_mode(mode, seconds, tmp, rate_hz) for mode in MODES}
+    return {'window_s': seconds, 'rate_hz': rate_hz, 'modes': modes, 'cores': os.cpu_count(), 'loadavg': load}
 
 
 def count_imu(rec_dir: Path, start_ns: int, end_ns: int) -> tuple[int, float]:
