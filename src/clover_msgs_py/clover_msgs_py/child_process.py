@@ -74,8 +74,8 @@ def prespawn(*modules: str) -> list[subprocess.Popen]:
     waits for its configuration (its first message), in parallel with this process's own imports
     and node constructions; the next ChildProxy(module).start() takes it. `clover up`'s composed
     process does this first thing (clover_bringup.composed): the virtual robot's serving process
-    imports for ~1.2-1.9 s (scipy.signal, the model), which was on the path to ready after the
-    node process's own imports."""
+    imported for ~1.2-1.9 s (scipy.signal, the model; 0.24 s of CPU since clover_model.biquad),
+    which was on the path to ready after the node process's own imports."""
     with _early_lock:
         for module in modules:
             if module not in _early:

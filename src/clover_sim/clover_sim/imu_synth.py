@@ -12,7 +12,7 @@ CALIB_STAT (0x35) rises with time spent running (`calib`).
 
 The true body-frame specific force (plant, 3 axes) is rotated into the tilted sensor frame,
 sampled at an internal 1 kHz, clipped at the range (the ADC saturates BEFORE the digital
-filter), passed through the sensor's 2nd-order Butterworth low-pass (62.5 Hz, scipy.signal),
+filter), passed through the sensor's 2nd-order Butterworth low-pass (62.5 Hz, clover_model.biquad),
 decimated to the output rate, given white noise and quantized to raw BNO055 units (SatFlag
 when an output axis is at the range). `sensor_chain` is the same chain on whole arrays (the
 domain-randomisation generator, clover_sim.domain). Time stamps come from McuClock: the MCU's

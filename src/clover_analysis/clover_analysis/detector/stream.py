@@ -68,8 +68,9 @@ class StreamingDetector:
         return 'push candidate' if self._pending_from is not None else 'waiting'
 
     def warm_up(self) -> None:
-        """Load now what the first candidate needs (scipy.signal, the edge fits' filtered-shape
-        tables, edges._tables), not at the first jump: 0.65 s of imports there (measured in the live node)."""
+        """Build now what the first candidate needs (the edge fits' filtered-shape tables,
+        edges._tables), not at the first jump (0.65 s there with scipy.signal's import, measured in
+        the live node; numpy only since clover_model.biquad)."""
         from . import edges
         edges.landing(np.array([0.0, 0.01]), np.array([0.0, 1.0]), 0.0, 40.0, 0.1, self.config.lowpass_hz, 0.0)
 
