@@ -74,8 +74,8 @@ def prespawn(*modules: str) -> list[subprocess.Popen]:
     waits for its configuration (its first message), in parallel with this process's own imports
     and node constructions; the next ChildProxy(module).start() takes it. `clover up`'s composed
     process does this first thing (clover_bringup.composed): the virtual robot's serving process
-    imports for ~1.2-1.9 s (scipy.signal, the model), which was on the path to ready after the
-    node process's own imports."""
+    imported for ~1.2-1.9 s (scipy.signal, the model; 0.24 s of CPU since clover_model.biquad),
+    which was on the path to ready after the node process's own imports."""
     with _early_lock:
         for module in modules:
             if module not in _early:
@@ -183,6 +183,45 @@ def portable(error: CloverError) -> CloverError:
     except Exception:   # noqa: BLE001 - any failure to rebuild it
         kind = InputError if isinstance(error, InputError) else OperationError
         return kind(f'{type(error).__name__}: {error}')
+
+
+def run_forked(fn: Callable[[], object]) -> object:
+    """fn() in a forked copy of this process; its result (or its CloverError) pickled back.
+
+    What fn imports and allocates goes with the copy: the virtual robot's serving process builds
+    its jump profile this way (the model's ODE solve imports scipy.integrate, ~0.6 s and ~50 MiB
+    it would otherwise hold, untouched, for the rest of the run). For a single-threaded caller
+    (fork copies only the calling thread), before it locks its memory. The copy dies with its
+    parent (PR_SET_PDEATHSIG); an error that is not a CloverError comes back as an OperationError."""
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:                                    # the copy: compute, write, leave
+        os.close(r)
+        try:
+            try:
+                ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+            except (OSError, AttributeError):
+                pass
+            try:
+                data = pickle.dumps((True, fn()))
+            except CloverError as exc:
+                data = pickle.dumps((False, portable(exc)))
+            except BaseException as exc:            # noqa: BLE001 - reported to the parent
+                data = pickle.dumps((False, OperationError(f'{type(exc).__name__}: {exc}')))
+            with os.fdopen(w, 'wb') as f:
+                f.write(data)
+        finally:
+            os._exit(0)
+    os.close(w)
+    with os.fdopen(r, 'rb') as f:
+        data = f.read()
+    os.waitpid(pid, 0)
+    if not data:
+        raise OperationError('the forked helper died before it returned its result')
+    ok, value = pickle.loads(data)
+    if not ok:
+        raise value
+    return value
 
 
 class ChildProxy:
