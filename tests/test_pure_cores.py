@@ -36,3 +36,13 @@ def test_the_probe_catches_an_rclpy_import():
     r = subprocess.run([sys.executable, '-c', PROBE, 'clover_driver.node'], capture_output=True, text=True,
                        timeout=120)
     assert r.returncode != 0 and 'rclpy imported by a pure core' in r.stderr
+
+
+def test_the_running_stacks_modules_do_not_load_scipy_signal():
+    """The virtual robot's serving path and the detector run without scipy.signal (~1.4 s, ~75 MiB:
+    clover_model.biquad replaces it there). Here, not in clover_model's own tests: it imports the
+    packages above clover_model, which `colcon test --packages-select clover_model` does not build."""
+    code = ('import sys; import clover_sim.sim_cli, clover_analysis.detector.edges; '
+            'print("scipy.signal" in sys.modules)')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == 'False'

@@ -87,12 +87,14 @@ def test_report_from_recordings_alone(tmp_path):
     on the same arrays, the flagged jump (dropped samples) is listed and left out."""
     from clover_analysis.detector import analyze_arrays
     import clover_model as model
-    good = arrays(synthesized(2, seed=21))
+    # seed 34: two jumps the detector judges ok (asserted below); at 150 Hz about half of the
+    # synthesized jumps carry a flight bound over 5 ms and are flagged imprecise (docs/analysis.md)
+    good = arrays(synthesized(2, seed=34))
     bad = arrays(synthesized(1, seed=22), drop=0.08, seed=5)
     write_mcap(tmp_path / 'recording-001', good[0], good[1])          # a rosbag2 bag directory
     write_mcap(tmp_path / 'recording-002.mcap', bad[0], bad[1])     # an old session's bare file
     expected = analyze_arrays(good[0], good[1]) + analyze_arrays(bad[0], bad[1])
-    assert len(expected) == 3 and judge(expected[2]) == 'flagged', [r.flags for r in expected]
+    assert [judge(e) for e in expected] == ['ok', 'ok', 'flagged'], [r.flags for r in expected]
     r = clover_here('session', 'report', str(tmp_path))
     assert r.returncode == 0, r.stderr
     doc = json.loads((tmp_path / 'report.json').read_text())

@@ -50,13 +50,3 @@ def test_resonator_bilinear_and_lfilter_match_scipy():
     np.testing.assert_allclose(a, a0, rtol=1e-14, atol=0)
     x = np.random.default_rng(2).normal(size=5000)
     assert np.array_equal(biquad.lfilter(b0, a0, x), signal.lfilter(b0, a0, x))
-
-
-def test_the_running_stacks_modules_do_not_load_scipy_signal():
-    """The virtual robot's serving path and the detector run without scipy.signal (~1.4 s, ~75 MiB)."""
-    import subprocess
-    import sys
-    code = ('import sys; import clover_sim.sim_cli, clover_analysis.detector.edges; '
-            'print("scipy.signal" in sys.modules)')
-    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == 'False'
