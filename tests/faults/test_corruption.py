@@ -30,6 +30,10 @@ FRAMES_PER_S = FUSION_RATE + 2 * SLOW_HZ
 # are lost with it: test_stress's heartbeat bound (150 ms, half the robot's 300 ms watchdog)
 # holds the same process to that latency beside two CPU hogs
 READ_LAG_S = 0.150
+# the driver starts first and tries the port every REOPEN_S: what the sim sends before the driver
+# opens it (pyserial flushes the kernel's input queue at open) is at most that long (the driver's
+# own start took 8 s at load 7: 1000 frames, 65 of them intact at 1e-2, were counted as lost)
+REOPEN_S = 0.1
 
 
 def raw_fields(m) -> tuple:
@@ -40,10 +44,12 @@ def raw_fields(m) -> tuple:
 
 
 @pytest.mark.parametrize('rate, seed', [(1e-3, 91), (1e-2, 92)])
-def test_damage_never_reaches_the_topics_and_is_counted(rate, seed):
+def test_damage_never_reaches_the_topics_and_is_counted(rate, seed, tmp_path):
     domain = ros_domain()
-    with SimProcess('--seed', str(seed), '--flip-rate', str(rate), '--drop-rate', str(rate),
-                    '--tx-log') as sim, start_driver(sim.port, domain) as drv, RosClient(domain) as ros:
+    link = str(tmp_path / 'clover-pty')
+    with start_driver(link, domain, f'reconnect_min:={REOPEN_S / 2}', f'reconnect_max:={REOPEN_S}') as drv, \
+            SimProcess('--seed', str(seed), '--flip-rate', str(rate), '--drop-rate', str(rate),
+                       '--tx-log', link=link) as sim, RosClient(domain) as ros:
         raw = ros.collect(Imu, 'imu/data_raw', qos.SENSOR_SUB_LOSSLESS)
         diags = ros.collect(DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS)
         wait_until(lambda: raw, 30, 'first IMU sample: ' + drv.output()[-600:])
@@ -76,21 +82,24 @@ def test_damage_never_reaches_the_topics_and_is_counted(rate, seed):
           f'corrupted {len(corrupted)}')
     assert not corrupted, corrupted[:5]
     assert inj['frames_damaged'] > 0.5 * inj['frames'] * (1 - (1 - rate) ** (9 * 33))
-    # every frame the sim sent intact was accepted, but those in flight at the hang-up (a few in
-    # the pty's buffer, plus READ_LAG_S of stream not yet read) and those a reconnect during the
-    # run flushed from the port's input buffer (<= 0.5 s of stream)
+    # every frame the sim sent intact was accepted, but those sent before the driver opened the
+    # port (REOPEN_S of stream), those in flight at the hang-up (a few in the pty's buffer, plus
+    # READ_LAG_S of stream not yet read) and those a reconnect during the run flushed from the
+    # port's input buffer (<= 0.5 s of stream)
     in_flight = inj['frames'] - inj['frames_lost'] - int(v['frames_ok'])
-    assert 0 <= in_flight <= 5 + math.ceil(READ_LAG_S * FRAMES_PER_S) + 100 * losses_in_run, in_flight
+    assert 0 <= in_flight <= 5 + math.ceil((REOPEN_S + READ_LAG_S) * FRAMES_PER_S) + 100 * losses_in_run, in_flight
     assert len(published) > 0.5 * int(v['frames_ok'])   # IMU: 5/6 of the frames, ~70 % of the intact at 1e-2
     # every frame the injection made undecodable shows as a sequence gap at the driver, except
     # one among the last frames before the sim closed its pty (no later frame reveals the gap) and,
     # after a link loss during the run (at 1e-2: a handshake that timed out), those lost before
     # the first intact frame of the new connection (the sequence restarts there)
-    # ... and those lost after the last intact frame before the hang-up: a run whose length is
-    # geometric in the share of intact frames, bounded here at a 1e-4 chance of being longer
+    # ... and those lost after the last intact frame before the hang-up, and before the first
+    # intact frame after the driver opened the port (plus REOPEN_S of stream before it): each a
+    # run whose length is geometric in the share of intact frames, bounded here at a 1e-4 chance
+    # of being longer
     p_intact = (1 - rate) ** (9 * 33)
     tail = math.ceil(math.log(1e-4) / math.log(1 - p_intact))
-    slack = 2 + tail + 50 * losses_in_run
+    slack = 2 + 2 * tail + math.ceil(REOPEN_S * FRAMES_PER_S) + 50 * losses_in_run
     assert inj['frames_lost'] - slack <= int(v['lost_frames']) <= inj['frames_lost']
     # a damaged frame is rejected once, or twice when a flip made a 0x00 inside it (two blocks);
     # a dropped delimiter merges two frames into one rejected block

@@ -109,8 +109,12 @@ def test_twenty_link_drops_while_winding(tmp_path):
     domain = ros_domain()
     link = str(tmp_path / 'clover-pty')
     rx_ns: list[int] = []
+    # reopen attempts every <= LINK_DOWN s: a first attempt just before the sim's reopen (late at
+    # load) then costs one LINK_DOWN, not the default backoff's 1 + 2 + ... s (this test is about
+    # the latched fault; the streaming test times the reconnect with the default backoff)
     with SimProcess(*sim_args(82), link=link) as sim, \
-            start_driver(link, domain, 'wind_speed:=0.003', 'diagnostics_rate:=10.0') as drv, \
+            start_driver(link, domain, 'wind_speed:=0.003', 'diagnostics_rate:=10.0',
+                         f'reconnect_min:={LINK_DOWN}', f'reconnect_max:={LINK_DOWN}') as drv, \
             RosClient(domain) as ros:
         ros.collect(Imu, 'imu/data_raw', qos.SENSOR_SUB_LOSSLESS,
                     callback=lambda m: rx_ns.append(time.time_ns()))
@@ -132,7 +136,10 @@ def test_twenty_link_drops_while_winding(tmp_path):
         for i in range(DROPS):
             assert drops() == i, f'drop {i + 1} came before the robot was winding again'
             if i:
-                wait_until(lambda: fresh_diag(i), 5, f'link up after drop {i}: {diag_values(diags)}')
+                try:
+                    wait_until(lambda: fresh_diag(i), 5, f'link up after drop {i}')
+                except AssertionError as exc:     # the state at the timeout, not at the call
+                    raise AssertionError(f'{exc}: newest {diag_values(diags)}\nsim: {sim.stderr()[-1500:]}') from None
                 v = fresh_diag(i)
                 assert v['reel'] == 'stopped' and 'watchdog' in v['faults'] and v['robot_state'] == 'fault', v
                 r = ros.call(Trigger, 'wind')
