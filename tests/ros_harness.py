@@ -194,7 +194,9 @@ def check_capture_on_imu(raw: list, events: list) -> dict:
     from clover_driver.clock import MAX_SLEW
     assert statistics.median(d) == pytest.approx(period, rel=0.01 + MAX_SLEW), \
         f'median interval {statistics.median(d) / 1e6:.4f} ms, mean {sum(d) / len(d) / 1e6:.4f} ms, {len(d)} intervals'
-    assert len(inside) >= 0.97 * (t[-1] - t[0]) / period           # at most 3 % not published
+    assert len(inside) >= 0.97 * (t[-1] - t[0]) / period, \
+        (f'{len(inside)} capture samples over {(t[-1] - t[0]) / 1e6:.1f} ms; intervals over 1.5 periods '
+         f'(ms): {[round(x / 1e6, 2) for x in d if x > 1.5 * period][:20]}')   # at most 3 % not published
     peak = [max(abs(m.linear_acceleration.x), abs(m.linear_acceleration.y), abs(m.linear_acceleration.z))
             for m in inside]
     g = STANDARD_GRAVITY

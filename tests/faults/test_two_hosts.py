@@ -293,7 +293,7 @@ def test_driver_and_operator_on_two_hosts_survive_a_5s_link_cut(hosts, tmp_path)
     figures['stamp_gap_s'] = first_after[1] - before[-1][1]
     # echo subscribes reliably to the reliable publisher (as ros2 topic echo adapts its QoS): once
     # the link is back, the publisher re-sends what its history (qos.SENSOR_PUB: depth samples,
-    # 1.5 s at the chip's 100 Hz) still holds, older stamps first, then the current stream
+    # 5 s at the fusion mode's 100 Hz) still holds, older stamps first, then the current stream
     history_s = qos.SENSOR_PUB.depth / FUSION_RATE
     assert before[-1][1] < t_cut + 0.2 and first_after[1] > t_up - history_s - 0.5, \
         (before[-1], first_after, t_cut, t_up)
