@@ -82,7 +82,10 @@ class PtyTransport(Transport):
         self.discard()
 
     def drop(self) -> None:
-        """Link drop: close the pair (the symlink dangles until reopen)."""
+        """Link drop: remove the symlink, then close the pair. A symlink left to the closed
+        /dev/pts/N would let a reopening client reach whatever pty the kernel gives N to next
+        (another robot's, in another test or run); without it the client's reopen fails until ours."""
+        self.remove_link()
         self.close()
 
     def reopen(self) -> None:

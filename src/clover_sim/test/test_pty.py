@@ -171,6 +171,27 @@ def test_link_drop_and_reopen_same_path(tmp_path):
         assert sim.truth()['injected']['link_drops'] == 1
 
 
+def test_a_drop_leaves_no_symlink_to_a_pty_number_another_may_take(tmp_path):
+    """During a drop the link path is gone (a client's reopen fails), not left to the closed
+    /dev/pts/N, which the kernel gives to the next pty opened (here: another's, at once)."""
+    from clover_sim.transport import PtyTransport
+    link = tmp_path / 'clover-pty'
+    t = PtyTransport(str(link))
+    try:
+        assert os.readlink(link) == t.device
+        t.drop()
+        other = os.openpty()                     # another robot's pty: may get our old number
+        try:
+            assert not os.path.lexists(link), f'{link} -> {os.readlink(link)} during the drop (other: {os.ttyname(other[1])})'
+            t.reopen()
+            assert os.readlink(link) == t.device and os.ttyname(other[1]) != t.device
+        finally:
+            for fd in other:
+                os.close(fd)
+    finally:
+        t.close()
+
+
 def test_reboot_gives_new_boot_id():
     with SimProcess(*NO_WATCHDOG, '--reboot-after', '0.5') as sim:
         with ProtocolClient(sim.port) as c:
