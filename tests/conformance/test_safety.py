@@ -53,6 +53,11 @@ def _command_time(doc, word) -> float:
     return [t for t, line in doc['commands'] if line == word][-1]
 
 
+def _asleep_after(doc, t0) -> float | None:
+    """Time of the first drive-log entry at or after t0 with the bridge off and asleep (nSLEEP 0)."""
+    return next((t for t, drive, nsleep in doc['drive_log'] if t >= t0 - 1e-9 and drive == 0 and nsleep == 0), None)
+
+
 def _drive_off_after(doc, t0) -> tuple[float, int] | None:
     """(time, nSLEEP) of the first bridge-off entry of the drive log at or after t0."""
     for t, drive, nsleep in doc['drive_log']:
@@ -79,11 +84,14 @@ def test_hung_loop_turns_the_reel_off_within_150ms(hang_robot):
     boot = _event(link, 'BOOT', mark, 3.0)                 # the watchdog reset the MCU
     assert boot['value'] == RC['WATCHDOG'], boot
     doc = _truth_where(robot, lambda d: any(line == 'hang' for _, line in d.get('commands', ()))
-                       and _drive_off_after(d, _command_time(d, 'hang')))
+                       and _asleep_after(d, _command_time(d, 'hang')) is not None)
     t_hang = _command_time(doc, 'hang')
-    t_off, nsleep = _drive_off_after(doc, t_hang)
+    t_off, _ = _drive_off_after(doc, t_hang)
     assert t_off - t_hang <= WDT_REEL_OFF_S, (t_hang, t_off)
-    assert nsleep == 0                                      # and the bridge asleep
+    # and the bridge asleep by the reset, in the same bound (the first drive-off may be an earlier
+    # stop that keeps nSLEEP high: seen beside a CPU hog, heartbeats late)
+    t_sleep = _asleep_after(doc, t_hang)
+    assert t_sleep - t_hang <= WDT_REEL_OFF_S, (t_hang, t_sleep, doc['drive_log'][-8:])
     stream(link)                                            # a reboot stops the streams
     st = _status_where(link, lambda f: True, 3.0)
     assert st['reel'] == 0 and st['state'] == S['IDLE']     # rebooted, on the dock, reel off
