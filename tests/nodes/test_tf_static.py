@@ -32,6 +32,10 @@ def test_late_joining_listener_gets_base_link_to_imu_link():
             # a new participant after the publish: only transient-local durability delivers it
             tf = late.collect(TFMessage, names.TF_STATIC, qos.TF_STATIC)
             wait_until(lambda: tf, 10, '/tf_static: ' + drv.output()[-400:])
+            # the endpoint can be discovered before its node's name (rmw's ros_discovery_info):
+            # '_NODE_NAME_UNKNOWN_' until that arrives
+            wait_until(lambda: [p.node_name for p in late.node.get_publishers_info_by_topic(names.TF_STATIC)]
+                       == [names.DRIVER_NODE], 10, "/tf_static's publisher by node name")
             pubs = late.node.get_publishers_info_by_topic(names.TF_STATIC)
         assert len(tf) == 1, tf                 # sent once, kept once (depth 1)
         (t,) = tf[0].transforms
